@@ -1,0 +1,1 @@
+"""Readers and writers of the file formats cellplan meets: KUKA EMI, KUKA logger, CSV traces."""

@@ -1,0 +1,272 @@
+"""Trajectories: postures over time, finite differences, standstills, resampling, path checks.
+
+Angles are in degrees and times in seconds throughout; ``h`` is the controller's 12 ms period.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+H_S = 0.012
+"""The KUKA interpolation period: EMI records and logger lines are 12 ms apart."""
+
+STANDSTILL_TOL_DEG = 1e-3
+"""Two records closer than this in every joint are the same posture (files print ~6 digits)."""
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Postures ``positions_deg[i]`` reached at ``times_s[i]``; optional motor currents."""
+
+    times_s: Array
+    positions_deg: Array
+    currents_pct: Array | None = None
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.times_s, dtype=float)
+        q = np.asarray(self.positions_deg, dtype=float)
+        if q.ndim != 2 or t.ndim != 1 or len(t) != len(q):
+            raise ValueError("times_s must be (n,) and positions_deg (n, joints)")
+        object.__setattr__(self, "times_s", t)
+        object.__setattr__(self, "positions_deg", q)
+        if self.currents_pct is not None:
+            object.__setattr__(self, "currents_pct", np.asarray(self.currents_pct, dtype=float))
+
+    @property
+    def n_records(self) -> int:
+        return len(self.times_s)
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.positions_deg.shape[1])
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.times_s[-1] - self.times_s[0]) if len(self.times_s) else 0.0
+
+    @classmethod
+    def on_grid(cls, positions_deg: Array, h: float = H_S, source: str = "") -> Trajectory:
+        """Records ``h`` apart starting at 0."""
+        q = np.asarray(positions_deg, dtype=float)
+        return cls(np.arange(len(q)) * h, q, source=source)
+
+
+@dataclass(frozen=True)
+class Derivatives:
+    """Finite differences of records on a uniform grid, in deg/s, deg/s², deg/s³."""
+
+    velocity: Array
+    acceleration: Array
+    jerk: Array
+
+    def max_abs(self) -> dict[str, list[float]]:
+        def m(a: Array, n: int) -> list[float]:
+            return [float(x) for x in (np.abs(a).max(axis=0) if len(a) else np.zeros(n))]
+
+        n = self.velocity.shape[1]
+        return {
+            "max_abs_velocity": m(self.velocity, n),
+            "max_abs_acceleration": m(self.acceleration, n),
+            "max_abs_jerk": m(self.jerk, n),
+        }
+
+
+def differences(positions_deg: Array, h: float = H_S, at_rest: bool = True) -> Derivatives:
+    """Velocity, acceleration and jerk by repeated differences over ``h``.
+
+    With ``at_rest`` the records are padded with copies of the first and last posture (the robot
+    stands still before and after), so that starting or stopping with a jump shows up.
+    """
+    q = np.asarray(positions_deg, dtype=float)
+    if at_rest and len(q):
+        q = np.vstack([q[:1], q[:1], q[:1], q, q[-1:], q[-1:], q[-1:]])
+    v = np.diff(q, axis=0) / h
+    a = np.diff(v, axis=0) / h
+    j = np.diff(a, axis=0) / h
+    return Derivatives(v, a, j)
+
+
+def acceleration_cost(positions_deg: Array, weights: Array, h: float = H_S) -> float:
+    """DESIGN.md's acceleration cost ``h · Σ_j w_j Σ_m acc_{j,m}²`` over 12 ms records."""
+    q = np.asarray(positions_deg, dtype=float)
+    if len(q) < 3:
+        return 0.0
+    acc = np.diff(q, n=2, axis=0) / h**2
+    return float(h * np.sum(np.asarray(weights, dtype=float) * acc**2))
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A stretch of records ``[start, stop]`` (inclusive): a motion or a dwell (standstill)."""
+
+    kind: Literal["motion", "dwell"]
+    start: int
+    stop: int
+    duration_s: float
+
+    @property
+    def n_steps(self) -> int:
+        return self.stop - self.start
+
+
+def split_segments(traj: Trajectory, tol_deg: float = STANDSTILL_TOL_DEG) -> list[Segment]:
+    """Cut a trajectory into motions between standstills and the dwells between them.
+
+    A step whose every joint moves by at most ``tol_deg`` is standing still. Motions start at
+    the last record of a dwell and end at the first record of the next, so segments share their
+    boundary records. A robot that never moves is one dwell.
+    """
+    q = traj.positions_deg
+    t = traj.times_s
+    n = len(q)
+    if n < 2:
+        return [Segment("dwell", 0, max(n - 1, 0), 0.0)]
+    still = np.abs(np.diff(q, axis=0)).max(axis=1) <= tol_deg
+    segments: list[Segment] = []
+    i = 0
+    while i < n - 1:
+        j = i
+        while j < n - 1 and still[j] == still[i]:
+            j += 1
+        kind: Literal["motion", "dwell"] = "dwell" if still[i] else "motion"
+        segments.append(Segment(kind, i, j, float(t[j] - t[i])))
+        i = j
+    return segments
+
+
+@dataclass(frozen=True)
+class LimitViolation:
+    quantity: str
+    joint: int
+    record: int
+    value: float
+    limit: float
+
+    def __str__(self) -> str:
+        return (
+            f"joint {self.joint + 1} {self.quantity} {self.value:.1f} exceeds {self.limit:.1f} "
+            f"at record {self.record}"
+        )
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Per-joint absolute limits in degree units."""
+
+    velocity: Array
+    acceleration: Array
+    jerk: Array
+
+
+def check_limits(
+    positions_deg: Array, limits: Limits, h: float = H_S, rel_tol: float = 1e-6
+) -> list[LimitViolation]:
+    """Every record (with rest before and after) against the limits; the worst per quantity/joint."""
+    d = differences(positions_deg, h, at_rest=True)
+    out: list[LimitViolation] = []
+    for name, arr, lim in (
+        ("velocity", d.velocity, limits.velocity),
+        ("acceleration", d.acceleration, limits.acceleration),
+        ("jerk", d.jerk, limits.jerk),
+    ):
+        if not len(arr):
+            continue
+        over = np.abs(arr) - np.asarray(lim) * (1 + rel_tol)
+        for jnt in range(arr.shape[1]):
+            k = int(np.argmax(over[:, jnt]))
+            if over[k, jnt] > 0:
+                out.append(LimitViolation(name, jnt, k, float(arr[k, jnt]), float(lim[jnt])))
+    return out
+
+
+def path_deviation_deg(reference_deg: Array, positions_deg: Array) -> float:
+    """Largest distance (deg, Euclidean over joints) from any posture to the reference polyline.
+
+    The reference is the original sequence of postures; a re-timed trajectory that keeps the path
+    stays on it up to interpolation error.
+    """
+    ref = _dedupe(np.asarray(reference_deg, dtype=float))
+    pts = np.asarray(positions_deg, dtype=float)
+    if len(ref) == 1:
+        return float(np.linalg.norm(pts - ref[0], axis=1).max())
+    a = ref[:-1]
+    ab = ref[1:] - a
+    ab2 = np.maximum((ab**2).sum(axis=1), 1e-300)
+    # Points move forward along the path: search a window of segments around the last match.
+    best = np.empty(len(pts))
+    seg = 0
+    window = 64
+    nseg = len(a)
+    for i, p in enumerate(pts):
+        lo = max(seg - window, 0)
+        hi = min(seg + window, nseg)
+        s = np.clip(((p - a[lo:hi]) * ab[lo:hi]).sum(axis=1) / ab2[lo:hi], 0.0, 1.0)
+        dist = np.linalg.norm(a[lo:hi] + s[:, None] * ab[lo:hi] - p, axis=1)
+        k = int(np.argmin(dist))
+        if dist[k] > 1e-3:  # lost track: search everywhere
+            s_all = np.clip(((p - a) * ab).sum(axis=1) / ab2, 0.0, 1.0)
+            d_all = np.linalg.norm(a + s_all[:, None] * ab - p, axis=1)
+            k_all = int(np.argmin(d_all))
+            best[i] = d_all[k_all]
+            seg = k_all
+        else:
+            best[i] = dist[k]
+            seg = lo + k
+    return float(best.max()) if len(best) else 0.0
+
+
+def _dedupe(q: Array) -> Array:
+    if len(q) < 2:
+        return q
+    keep = np.ones(len(q), dtype=bool)
+    keep[1:] = np.abs(np.diff(q, axis=0)).max(axis=1) > 0
+    return q[keep]
+
+
+@dataclass(frozen=True)
+class TimedPath:
+    """A path with non-uniform times, before resampling: ``positions_deg[i]`` at ``times_s[i]``.
+
+    ``motions`` lists ``(start, stop)`` index pairs of the stretches that move; between them the
+    robot stands still. Resampling fits one spline per motion with zero end velocity.
+    """
+
+    times_s: Array
+    positions_deg: Array
+    motions: list[tuple[int, int]] = field(default_factory=list)
+
+
+def resample(path: TimedPath, h: float = H_S, duration_s: float | None = None) -> Array:
+    """Records on the ``h`` grid from 0 to ``duration_s`` (default: the path's end).
+
+    Each motion gets a cubic spline per joint through all its postures, clamped to zero velocity
+    at both ends; dwells hold their posture. The result passes through every grid time; it is the
+    caller's job to check limits and path deviation on it.
+    """
+    from scipy.interpolate import CubicSpline
+
+    t = path.times_s
+    q = path.positions_deg
+    end = float(t[-1]) if duration_s is None else duration_s
+    n_out = int(round(end / h)) + 1
+    grid = np.arange(n_out) * h
+    # Hold postures: index of the last posture at or before each grid time.
+    idx = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 1)
+    out = q[idx].copy()
+    for start, stop in path.motions:
+        ts = t[start : stop + 1]
+        if ts[-1] - ts[0] <= 0:
+            continue
+        sel = (grid > ts[0]) & (grid < ts[-1])
+        if not sel.any():
+            continue
+        spline = CubicSpline(ts, q[start : stop + 1], bc_type="clamped", axis=0)
+        out[sel] = spline(grid[sel])
+    return out
