@@ -17,7 +17,6 @@ The CRC is CRC-32 (reflected table, start 0xFFFFFFFF) without the final XOR, ove
 
 from __future__ import annotations
 
-import math
 import warnings
 import zlib
 from dataclasses import dataclass, field
@@ -26,9 +25,29 @@ from pathlib import Path
 import numpy as np
 
 from cellplan.errors import FormatError
+from cellplan.io._checks import (
+    GRID_TOL_S,
+    MAX_STEP_DEG,
+    check_step,
+    check_time,
+    empty_file,
+    parse_numbers,
+    read_text,
+)
 from cellplan.trajectory import H_S, Array, Trajectory
 
-GRID_TOL_S = 1e-4
+__all__ = [
+    "GRID_TOL_S",
+    "CrcMismatchWarning",
+    "EmiFile",
+    "crc",
+    "dumps",
+    "format_number",
+    "loads",
+    "read",
+    "records_body",
+    "write",
+]
 
 
 class CrcMismatchWarning(UserWarning):
@@ -79,81 +98,68 @@ def write(path: str | Path, traj: Trajectory, gear_nominal_vel: float = 1.0) -> 
     Path(path).write_text(dumps(traj, gear_nominal_vel), encoding="ascii", newline="\n")
 
 
-def read(path: str | Path, *, name: str | None = None) -> EmiFile:
+def read(
+    path: str | Path, *, name: str | None = None, max_step_deg: float = MAX_STEP_DEG
+) -> EmiFile:
     """Read an EMI file; raises ``FormatError`` naming file and line on anything malformed."""
-    p = Path(path)
     label = name or str(path)
-    try:
-        text = p.read_text(encoding="ascii", errors="strict")
-    except FileNotFoundError:
-        raise FormatError("file not found", file=label) from None
-    except UnicodeDecodeError as e:
-        raise FormatError(f"not a text EMI file (byte {e.start} is not ASCII)", file=label) from None
-    return loads(text, name=label)
+    return loads(read_text(path, label, "EMI"), name=label, max_step_deg=max_step_deg)
 
 
-def loads(text: str, *, name: str = "<emi>") -> EmiFile:
+def loads(text: str, *, name: str = "<emi>", max_step_deg: float = MAX_STEP_DEG) -> EmiFile:
+    """Parse EMI text; ``FormatError`` names ``name``, the line and the problem.
+
+    Tolerant of leading spaces, tabs, ``1.000000``, a missing ``NUM_ROB_JOINTS`` or ``[END]``.
+    Strict about the records: same number of columns, finite numbers, times on the 12 ms grid,
+    no posture jump larger than ``max_step_deg`` between records. A stale CRC only warns
+    (``CrcMismatchWarning``).
+    """
     header: dict[str, str] = {}
-    section = None
+    header_lines: dict[str, int] = {}
+    section: str | None = None
     rows: list[list[float]] = []
     body_lines: list[str] = []
     first_line = 0
-    ncols: int | None = None
+    last_line = 0
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
+        last_line = lineno
         if not line:
             continue
         upper = line.upper()
-        if upper == "[HEADER]":
-            section = "header"
-            continue
-        if upper == "[RECORDS]":
-            section = "records"
-            continue
-        if upper == "[END]":
-            section = "end"
+        if upper in ("[HEADER]", "[RECORDS]", "[END]"):
+            new = upper[1:-1].lower()
+            if new == "records" and rows:
+                raise FormatError("a second [RECORDS] section", file=name, line=lineno)
+            if new == "header" and section is not None:
+                raise FormatError("[HEADER] must come first", file=name, line=lineno)
+            section = new
             continue
         if section == "header":
             key, sep, value = line.partition("=")
-            if not sep:
-                raise FormatError(f"header line '{line}' is not KEY = VALUE", file=name, line=lineno)
+            if not sep or not key.strip():
+                raise FormatError(f"header line '{line[:40]}' is not KEY = VALUE",
+                                  file=name, line=lineno)
             header[key.strip().upper()] = value.strip()
+            header_lines[key.strip().upper()] = lineno
         elif section == "records":
             fields = line.split()
-            if ncols is None:
-                ncols = len(fields)
+            if not rows:
                 first_line = lineno
-                if ncols < 2:
-                    raise FormatError(
-                        "a record needs a time and at least one joint angle", file=name, line=lineno
-                    )
-            elif len(fields) != ncols:
+                if len(fields) < 2:
+                    raise FormatError("a record needs a time and at least one joint angle",
+                                      file=name, line=lineno)
+            elif len(fields) != len(rows[0]):
                 raise FormatError(
-                    f"record has {len(fields)} numbers, expected {ncols} like line {first_line}",
+                    f"record has {len(fields)} numbers, expected {len(rows[0])} like line "
+                    f"{first_line}",
                     file=name,
                     line=lineno,
                 )
-            try:
-                vals = [float(f) for f in fields]
-            except ValueError:
-                bad = next(f for f in fields if not _is_float(f))
-                raise FormatError(f"'{bad}' is not a number", file=name, line=lineno) from None
-            if not all(math.isfinite(v) for v in vals):
-                raise FormatError("NaN or infinite value in record", file=name, line=lineno)
-            if rows:
-                expected = rows[-1][0] + H_S
-                if vals[0] <= rows[-1][0]:
-                    raise FormatError(
-                        f"time {fields[0]} does not increase (previous {rows[-1][0]:g})",
-                        file=name,
-                        line=lineno,
-                    )
-                if abs(vals[0] - expected) > GRID_TOL_S:
-                    raise FormatError(
-                        f"time {fields[0]} is not on the 12 ms grid (expected {expected:.3f})",
-                        file=name,
-                        line=lineno,
-                    )
+            vals = parse_numbers(fields, name, lineno, "column")
+            check_time(vals[0], len(rows), rows[0][0] if rows else vals[0],
+                       rows[-1][0] if rows else None, name, lineno, tol_s=GRID_TOL_S)
+            check_step(rows[-1][1:] if rows else None, vals[1:], name, lineno, max_step_deg)
             rows.append(vals)
             body_lines.append(raw)
         elif section == "end":
@@ -162,14 +168,18 @@ def loads(text: str, *, name: str = "<emi>") -> EmiFile:
             raise FormatError(
                 f"'{line[:40]}' before [HEADER] or [RECORDS]", file=name, line=lineno
             )
+    if not text.strip():
+        raise empty_file(name, "[RECORDS]")
     if not rows:
-        raise FormatError("no records (an EMI file needs a [RECORDS] section)", file=name)
+        raise FormatError("no records (an EMI file needs a [RECORDS] section with records)",
+                          file=name, line=last_line)
     data = np.array(rows)
     njoints = header.get("NUM_ROB_JOINTS")
-    if njoints is not None and njoints.isdigit() and int(njoints) != data.shape[1] - 1:
+    if njoints is not None and (not njoints.isdigit() or int(njoints) != data.shape[1] - 1):
         raise FormatError(
             f"NUM_ROB_JOINTS = {njoints} but records have {data.shape[1] - 1} joint angles",
             file=name,
+            line=header_lines["NUM_ROB_JOINTS"],
         )
     crc_ok = True
     if "CRC" in header:
@@ -177,17 +187,10 @@ def loads(text: str, *, name: str = "<emi>") -> EmiFile:
         crc_ok = header["CRC"].strip() == str(expected_crc)
         if not crc_ok:
             warnings.warn(
-                f"{name}: CRC {header['CRC']} does not match the records ({expected_crc})",
+                f"{name}:{header_lines['CRC']}: CRC {header['CRC']} does not match the records "
+                f"({expected_crc}); the file was probably edited by hand",
                 CrcMismatchWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
     traj = Trajectory(data[:, 0] - data[0, 0], data[:, 1:], source=name)
     return EmiFile(traj, header, crc_ok)
-
-
-def _is_float(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
