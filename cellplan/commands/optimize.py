@@ -1,0 +1,84 @@
+"""``cellplan optimize CELL --out DIR``: re-time a cell and write its EMI files and report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+
+def register(sub: Any) -> None:
+    p: argparse.ArgumentParser = sub.add_parser(
+        "optimize",
+        help="re-time a cell; write <robot>.emi, <robot>.src, report.json, plots",
+        description="Re-time every robot of CELL for a lower acceleration cost, same paths, "
+        "same cycle time, zone safety kept.",
+    )
+    p.add_argument("cell", type=Path, help="cell file (YAML or JSON)")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--device", default="EMI1", help="EMI device name in the KRL programs")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument(
+        "--executor",
+        default=None,
+        help="where zone orders are scored: 'local' (default) or dask://HOST:PORT",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=run)
+
+
+class ProgressLine:
+    """A one-line progress display on stderr (only on a terminal unless forced)."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.t0 = time.perf_counter()
+        self.last = ""
+
+    def __call__(self, phase: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        line = f"[{time.perf_counter() - self.t0:6.2f} s] {phase}: {done}/{total}"
+        if line != self.last:
+            end = "\r" if sys.stderr.isatty() else "\n"
+            print(line.ljust(50), end=end, file=sys.stderr, flush=True)
+            self.last = line
+
+    def close(self) -> None:
+        if self.enabled and sys.stderr.isatty():
+            print(file=sys.stderr)
+
+
+def run(args: argparse.Namespace) -> int:
+    from cellplan.model import load_cell
+    from cellplan.outputs import write_outputs
+    from cellplan.plan import plan
+
+    progress = ProgressLine(not args.quiet)
+    loaded = load_cell(args.cell)
+    executor = None
+    if args.executor and args.executor != "local" or loaded.cell.zones:
+        from cellplan.executors import executor_from_spec
+
+        executor = executor_from_spec(args.executor)
+    try:
+        result = plan(loaded, progress=progress, executor=executor)
+    finally:
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)
+        progress.close()
+    written = write_outputs(result, args.out, device=args.device, plots=not args.no_plots)
+    for r in result.robots:
+        saving = 100 * (1 - r.cost_optimized / r.cost_original) if r.cost_original else 0.0
+        print(
+            f"{r.robot_id}: cost {r.cost_original:.4g} -> {r.cost_optimized:.4g} "
+            f"({saving:.1f} % lower), {r.duration_s:.3f} s, path deviation "
+            f"{r.path_deviation_deg:.4f}°"
+        )
+    if result.sequence:
+        for zone, order in result.sequence.items():
+            print(f"zone {zone}: {' -> '.join(order)}")
+    print(f"wrote {len(written)} files to {args.out} in {result.timings['total_s']:.2f} s")
+    return 0

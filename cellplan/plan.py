@@ -1,0 +1,320 @@
+"""The pipeline: cell file → cycles → (zone orders) → re-timing → 12 ms records → checks → Plan.
+
+``plan()`` is the one entry point the CLI and the service call; ``write_outputs()`` puts a plan
+on disk. Everything in between is plain data, so a plan can be inspected, tested and plotted.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from concurrent.futures import Executor
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from cellplan import model, sources
+from cellplan.errors import CellError, InfeasibleError
+from cellplan.resample import resample_timing
+from cellplan.retime import CellProblem, RetimeResult, RobotProblem, Status, solve
+from cellplan.trajectory import (
+    H_S,
+    Array,
+    LimitViolation,
+    Limits,
+    acceleration_cost,
+    check_limits,
+    differences,
+    path_deviation_deg,
+)
+
+Progress = Callable[[str, int, int], None]
+MAX_PATH_DEVIATION_DEG = 0.05
+"""An output further than this from the recorded path is refused (BRIEF: keep the path)."""
+LIMIT_RETRIES = 3
+
+
+def _no_progress(phase: str, done: int, total: int) -> None:
+    return None
+
+
+@dataclass
+class RobotPlan:
+    """One robot's original and re-timed cycle with its figures (degree units)."""
+
+    robot_id: str
+    cycle: sources.RobotCycle
+    problem: RobotProblem
+    original_deg: Array
+    optimized_deg: Array
+    cost_original: float
+    cost_optimized: float
+    path_deviation_deg: float
+    violations: list[LimitViolation] = field(default_factory=list)
+    zone_visits: list[dict[str, Any]] = field(default_factory=list)
+    zone_visits_original: list[dict[str, Any]] = field(default_factory=list)
+    energy: dict[str, Any] | None = None
+    knots: Array = field(default_factory=lambda: np.zeros(0, dtype=int))
+    knot_times_s: Array = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def duration_s(self) -> float:
+        return (len(self.optimized_deg) - 1) * H_S
+
+
+@dataclass
+class Plan:
+    loaded: model.LoadedCell
+    cycle_time_s: float
+    robots: list[RobotPlan]
+    result: RetimeResult
+    sequence: dict[str, list[str]] = field(default_factory=dict)
+    orders: list[dict[str, Any]] = field(default_factory=list)
+    search: dict[str, Any] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+    mode_costs: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def cell_name(self) -> str:
+        return self.loaded.cell.name
+
+
+def robot_problems(loaded: model.LoadedCell, progress: Progress = _no_progress
+                   ) -> tuple[list[sources.RobotCycle], list[RobotProblem]]:
+    """Load every robot's cycle and turn it into solver input (``CellError`` on bad data)."""
+    cycles: list[sources.RobotCycle] = []
+    problems: list[RobotProblem] = []
+    n = len(loaded.cell.robots)
+    for i, robot in enumerate(loaded.cell.robots):
+        progress("load", i, n)
+        cycle = sources.load_cycle(loaded, i)
+        specs = model.joint_specs(robot)
+        problems.append(
+            RobotProblem(
+                robot.id,
+                cycle.trajectory.positions_deg,
+                cycle.operations,
+                model.limits_of(specs),
+                np.array([s.weight for s in specs]),
+                loaded.cell.options.knot_stride,
+            )
+        )
+        cycles.append(cycle)
+    progress("load", n, n)
+    return cycles, problems
+
+
+def cycle_time_of(loaded: model.LoadedCell, cycles: list[sources.RobotCycle]) -> float:
+    """The cell's cycle time on the 12 ms grid (default: the longest original robot cycle)."""
+    t = loaded.cell.cycle_time_s
+    if t is None:
+        t = max(c.duration_s for c in cycles)
+    return float(np.floor(t / H_S + 1e-6) * H_S)
+
+
+def plan(
+    loaded: model.LoadedCell,
+    *,
+    progress: Progress | None = None,
+    executor: Executor | None = None,
+) -> Plan:
+    """Re-time the cell. Raises ``InfeasibleError``/``CellError`` when it cannot be planned."""
+    report = progress or _no_progress
+    t0 = time.perf_counter()
+    cycles, problems = robot_problems(loaded, report)
+    cycle_time = cycle_time_of(loaded, cycles)
+    opts = loaded.cell.options
+    t1 = time.perf_counter()
+    extra: dict[str, Any] = {}
+    if loaded.cell.zones:
+        from cellplan import sequencing
+
+        search = sequencing.plan_zones(
+            loaded, cycles, problems, cycle_time, executor=executor, progress=report
+        )
+        result, extra = search.result, search.report
+        problem = search.problem
+    else:
+        problem = CellProblem(problems, cycle_time, [], opts.mode, opts.solver_time_limit_s)
+        report("solve", 0, 1)
+        result = solve(problem)
+        report("solve", 1, 1)
+    t2 = time.perf_counter()
+    robots, result = _checked_outputs(problem, result, cycles, report)
+    t3 = time.perf_counter()
+    out = Plan(
+        loaded,
+        cycle_time,
+        robots,
+        result,
+        sequence=extra.get("sequence", {}),
+        orders=extra.get("orders", []),
+        search=extra.get("search", {}),
+        timings={
+            "load_s": t1 - t0,
+            "build_s": result.build_s,
+            "solve_s": result.solve_s,
+            "search_s": t2 - t1,
+            "resample_check_s": t3 - t2,
+        },
+    )
+    if loaded.cell.zones:
+        sequencing.attach_zone_visits(out)
+    _attach_energy(out)
+    out.timings["total_s"] = time.perf_counter() - t0
+    return out
+
+
+def _checked_outputs(
+    problem: CellProblem,
+    result: RetimeResult,
+    cycles: list[sources.RobotCycle],
+    report: Progress,
+) -> tuple[list[RobotPlan], RetimeResult]:
+    """Resample, check limits and path; tighten the limits and re-solve when the output breaks one."""
+    for attempt in range(LIMIT_RETRIES + 1):
+        if not result.ok:
+            raise InfeasibleError(
+                f"no valid timing: {result.message}",
+                field="cycle_time_s" if result.status is Status.INFEASIBLE else None,
+                hint=f"binding limit: {result.binding}" if result.binding else None,
+            )
+        report("check", attempt, LIMIT_RETRIES + 1)
+        robots = [
+            _robot_plan(rp, cycle, result, problem.cycle_time_s)
+            for rp, cycle in zip(problem.robots, cycles, strict=True)
+        ]
+        bad = [r for r in robots if r.violations]
+        if not bad:
+            far = [r for r in robots if r.path_deviation_deg > MAX_PATH_DEVIATION_DEG]
+            if far:
+                raise CellError(
+                    f"robot {far[0].robot_id}: re-timed output leaves the path by "
+                    f"{far[0].path_deviation_deg:.3f}° (max {MAX_PATH_DEVIATION_DEG}°)",
+                    hint="lower options.knot_stride",
+                )
+            return robots, result
+        scale = dict(problem.limit_scale)
+        for r in bad:
+            v, a, j = scale.get(r.robot_id, (1.0, 1.0, 1.0))
+            for viol in r.violations:
+                f = 0.98 * viol.limit / abs(viol.value)
+                if viol.quantity == "velocity":
+                    v = min(v, f * v)
+                elif viol.quantity == "acceleration":
+                    a = min(a, f * a)
+                else:
+                    j = min(j, f * j)
+            scale[r.robot_id] = (v, a, j)
+        problem = CellProblem(problem.robots, problem.cycle_time_s, problem.constraints,
+                              problem.mode, problem.time_limit_s, scale)
+        result = solve(problem)
+    worst = bad[0].violations[0]
+    raise InfeasibleError(
+        f"robot {bad[0].robot_id}: the re-timed 12 ms records still break a limit after "
+        f"{LIMIT_RETRIES} tighter solves: {worst}",
+        hint="raise that limit, give more cycle time, or lower options.knot_stride",
+    )
+
+
+def _robot_plan(rp: RobotProblem, cycle: sources.RobotCycle, result: RetimeResult,
+                cycle_time_s: float) -> RobotPlan:
+    rid = rp.robot_id
+    optimized = resample_timing(
+        rp.positions_deg, result.knots[rid], result.timings[rid], result.motions[rid], cycle_time_s
+    )
+    original = _hold_to(rp.positions_deg, len(optimized))
+    return RobotPlan(
+        robot_id=rid,
+        cycle=cycle,
+        problem=rp,
+        original_deg=original,
+        optimized_deg=optimized,
+        cost_original=acceleration_cost(original, rp.weights),
+        cost_optimized=acceleration_cost(optimized, rp.weights),
+        path_deviation_deg=path_deviation_deg(rp.positions_deg, optimized),
+        violations=check_limits(optimized, rp.limits),
+        knots=result.knots[rid],
+        knot_times_s=result.timings[rid],
+    )
+
+
+def _hold_to(q: Array, n: int) -> Array:
+    if len(q) >= n:
+        return q
+    return np.vstack([q, np.repeat(q[-1:], n - len(q), axis=0)])
+
+
+def _attach_energy(p: Plan) -> None:
+    """Predicted energy, original and optimised, for robots whose cell entry names a model."""
+    for robot, rplan in zip(p.loaded.cell.robots, p.robots, strict=True):
+        if not robot.energy_model:
+            continue
+        from cellplan.energy import load_model, predict_trajectory
+
+        path = p.loaded.resolve(robot.energy_model)
+        m = load_model(path)
+        rplan.energy = {
+            "model": robot.energy_model,
+            "original": predict_trajectory(m, rplan.original_deg).as_dict(),
+            "optimized": predict_trajectory(m, rplan.optimized_deg).as_dict(),
+        }
+
+
+def limits_dict(limits: Limits) -> dict[str, list[float]]:
+    return {
+        "velocity_deg_s": [float(x) for x in limits.velocity],
+        "acceleration_deg_s2": [float(x) for x in limits.acceleration],
+        "jerk_deg_s3": [float(x) for x in limits.jerk],
+    }
+
+
+def robot_report(r: RobotPlan) -> dict[str, Any]:
+    d = differences(r.optimized_deg).max_abs()
+    d0 = differences(r.original_deg).max_abs()
+    saving = 100 * (1 - r.cost_optimized / r.cost_original) if r.cost_original > 0 else 0.0
+    ops = _operations_report(r)
+    out: dict[str, Any] = {
+        "emi": f"{r.robot_id}.emi",
+        "src": f"{r.robot_id}.src",
+        "cost_original": r.cost_original,
+        "cost_optimized": r.cost_optimized,
+        "cost_saving_pct": saving,
+        "duration_s": r.duration_s,
+        "original_duration_s": r.problem.original_duration_s,
+        "records": len(r.optimized_deg),
+        **d,
+        "original": d0,
+        "limits": limits_dict(r.problem.limits),
+        "path_deviation_deg": r.path_deviation_deg,
+        "operations": ops,
+        "zone_visits": r.zone_visits,
+        "zone_visits_original": r.zone_visits_original,
+    }
+    if r.energy is not None:
+        out["energy"] = r.energy
+    return out
+
+
+def _operations_report(r: RobotPlan) -> list[dict[str, Any]]:
+    """Each operation with its original and new start and duration."""
+    from cellplan.outputs import operation_times
+
+    return operation_times(r)
+
+
+def report(p: Plan) -> dict[str, Any]:
+    """The report.json contract of DESIGN.md."""
+    return {
+        "cell": p.cell_name,
+        "cycle_time_s": p.cycle_time_s,
+        "mode": p.loaded.cell.options.mode,
+        "status": p.result.status.value,
+        "solver_message": p.result.message,
+        "sequence": p.sequence,
+        "orders": p.orders,
+        "search": p.search,
+        "robots": {r.robot_id: robot_report(r) for r in p.robots},
+        "timings": p.timings,
+    }

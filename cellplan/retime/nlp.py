@@ -1,0 +1,273 @@
+"""The re-timing NLP (CasADi + IPOPT) for one robot or a whole cell with zone constraints.
+
+Variables: for every free motion, the inverse steps ``u_m = τ_m / dt_m`` between solver knots
+(``τ_m`` is the original step duration, so ``u = 1`` is the recorded timing and velocity limits
+become simple bounds); for every dwell that may change, its duration.
+
+Per knot, with velocities ``v_m = Δθ_m / dt_m`` on the steps and rest before and after::
+
+    acc_k  = (v_k − v_{k−1}) / ((dt_{k−1} + dt_k) / 2)        (v_{−1} = v_L = 0)
+    jerk_k = (acc_{k+1} − acc_k) / dt_k,  plus acc_0 and acc_L against rest
+
+    minimise  Σ_r Σ_j w_j Σ_k acc_{j,k}² · (dt_{k−1} + dt_k) / 2
+    s.t.      |acc| ≤ b, |jerk| ≤ k, |v| ≤ c (bounds on u), each robot's cycle ≤ T,
+              t_enter(B) − t_leave(A) ≥ ε for every zone order constraint.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from cellplan.retime.blocks import Block, blocks_of
+from cellplan.retime.problem import CellProblem, RetimeResult, RobotProblem, Status
+from cellplan.trajectory import H_S, Array
+
+U_MIN = 1e-3
+
+
+@dataclass
+class _RobotVars:
+    problem: RobotProblem
+    blocks: list[Block]
+    # per block: (offset in x, length) of its variables, or None for constants
+    slots: list[tuple[int, int] | None] = field(default_factory=list)
+
+
+def _scale(problem: CellProblem, robot_id: str) -> tuple[float, float, float]:
+    return problem.limit_scale.get(robot_id, (1.0, 1.0, 1.0))
+
+
+def solve_nlp(problem: CellProblem) -> RetimeResult:
+    """Build and solve; never raises for solver trouble (the status says what happened)."""
+    import casadi as ca
+
+    t0 = time.perf_counter()
+    must: dict[str, set[int]] = {r.robot_id: set() for r in problem.robots}
+    for c in problem.constraints:
+        must.setdefault(c.first_robot, set()).add(c.first_leave_index)
+        must.setdefault(c.second_robot, set()).add(c.second_enter_index)
+
+    robots: list[_RobotVars] = []
+    lbx: list[float] = []
+    ubx: list[float] = []
+    x0: list[float] = []
+    for rp in problem.robots:
+        rv = _RobotVars(rp, blocks_of(rp, problem.mode, must[rp.robot_id]))
+        budget_ratio = _initial_ratio(rv.blocks, problem.cycle_time_s)
+        vscale, _, _ = _scale(problem, rp.robot_id)
+        for b in rv.blocks:
+            if b.kind == "free":
+                tau, vel = _steps(rp.positions_deg, b.knots)
+                with np.errstate(divide="ignore"):
+                    umax = np.min(
+                        rp.limits.velocity * vscale / np.maximum(np.abs(vel), 1e-12), axis=1
+                    )
+                umax = np.clip(umax, U_MIN * 10, 1e3)
+                rv.slots.append((len(lbx), len(tau)))
+                lbx += [U_MIN] * len(tau)
+                ubx += list(umax)
+                x0 += list(np.minimum(np.full(len(tau), 1.0 / budget_ratio), umax * 0.95))
+            elif b.kind == "dwell" and b.max_s > b.min_s:
+                rv.slots.append((len(lbx), 1))
+                lbx.append(b.min_s)
+                ubx.append(b.max_s if np.isfinite(b.max_s) else problem.cycle_time_s)
+                x0.append(max(b.min_s, min(b.original_s, problem.cycle_time_s)))
+            else:
+                rv.slots.append(None)
+        robots.append(rv)
+
+    nx = len(lbx)
+    if nx == 0:
+        return _constant_result(problem, robots, t0)
+    x = ca.SX.sym("x", nx)
+    cost_terms = []
+    g: list[Any] = []
+    lbg: list[float] = []
+    ubg: list[float] = []
+    event_time: dict[tuple[str, int], Any] = {}
+    weights_norm = 0.0
+    for rv in robots:
+        rp = rv.problem
+        _, ascale, jscale = _scale(problem, rp.robot_id)
+        b_lim = rp.limits.acceleration * ascale
+        k_lim = rp.limits.jerk * jscale
+        w = ca.DM(rp.weights.reshape(1, -1))
+        clock: Any = ca.SX(0)
+        for b, slot in zip(rv.blocks, rv.slots, strict=True):
+            if b.kind == "free":
+                assert slot is not None
+                u = x[slot[0] : slot[0] + slot[1]]
+                tau, vel = _steps(rp.positions_deg, b.knots)
+                dt = ca.DM(tau) / u
+                v = ca.DM(vel) * ca.repmat(u, 1, rp.positions_deg.shape[1])
+                zero = ca.DM.zeros(1, v.shape[1])
+                vp = ca.vertcat(zero, v, zero)
+                dtp = ca.vertcat(ca.DM(0), dt, ca.DM(0))
+                width = (dtp[:-1] + dtp[1:]) / 2
+                acc = (vp[1:, :] - vp[:-1, :]) / ca.repmat(width, 1, v.shape[1])
+                cost_terms.append(ca.sum1(ca.sum2(acc**2 * ca.repmat(w, acc.shape[0], 1)) * width))
+                accp = ca.vertcat(zero, acc, zero)
+                jw = ca.vertcat(dt[0] / 2, dt, dt[-1] / 2)
+                jerk = (accp[1:, :] - accp[:-1, :]) / ca.repmat(jw, 1, v.shape[1])
+                g.append(ca.vec(acc / ca.repmat(ca.DM(b_lim.reshape(1, -1)), acc.shape[0], 1)))
+                g.append(ca.vec(jerk / ca.repmat(ca.DM(k_lim.reshape(1, -1)), jerk.shape[0], 1)))
+                n_g = acc.numel() + jerk.numel()
+                lbg += [-1.0] * n_g
+                ubg += [1.0] * n_g
+                times = ca.vertcat(ca.DM(0), ca.cumsum(dt))
+                for i, kidx in enumerate(b.knots):
+                    event_time.setdefault((rp.robot_id, int(kidx)), clock + times[i])
+                clock = clock + ca.sum1(dt)
+            elif slot is not None:
+                event_time.setdefault((rp.robot_id, b.start), clock)
+                clock = clock + x[slot[0]]
+                event_time[(rp.robot_id, b.stop)] = clock
+            else:
+                event_time.setdefault((rp.robot_id, b.start), clock)
+                clock = clock + b.original_s
+                event_time[(rp.robot_id, b.stop)] = clock
+        g.append(clock)
+        lbg.append(0.0)
+        ubg.append(problem.cycle_time_s)
+        weights_norm += float(np.sum(rp.weights))
+
+    for c in problem.constraints:
+        leave = _time_at(event_time, c.first_robot, c.first_leave_index, robots, late=True)
+        enter = _time_at(event_time, c.second_robot, c.second_enter_index, robots, late=False)
+        g.append(enter - leave)
+        lbg.append(c.margin_s)
+        ubg.append(float("inf"))
+
+    objective = ca.sum1(ca.vertcat(*cost_terms)) if cost_terms else ca.SX(0)
+    f_scaled_fn = ca.Function("f", [x], [objective])
+    scale = float(f_scaled_fn(np.array(x0)))
+    scale = 1.0 / scale if np.isfinite(scale) and scale > 0 else 1.0
+    nlp = {"x": x, "f": objective * scale, "g": ca.vertcat(*g)}
+    opts = {
+        "print_time": False,
+        "ipopt": {
+            "print_level": 0,
+            "sb": "yes",
+            "max_wall_time": float(problem.time_limit_s),
+            "max_iter": 3000,
+            "tol": 1e-8,
+            "acceptable_tol": 1e-6,
+            "mu_strategy": "adaptive",
+            "linear_solver": "mumps",
+        },
+    }
+    solver = ca.nlpsol("retime", "ipopt", nlp, opts)
+    t1 = time.perf_counter()
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    t2 = time.perf_counter()
+    stats = solver.stats()
+    ret = str(stats.get("return_status", ""))
+    xs = np.array(sol["x"]).ravel()
+    status = _status(ret)
+    timings, knots = _timings(robots, xs)
+    return RetimeResult(
+        status=status,
+        cost=float(sol["f"]) / scale,
+        timings=timings,
+        motions={
+            rv.problem.robot_id: [(b.start, b.stop) for b in rv.blocks if b.kind != "dwell"]
+            for rv in robots
+        },
+        knots=knots,
+        message=ret,
+        build_s=t1 - t0,
+        solve_s=t2 - t1,
+        iterations=int(stats.get("iter_count", 0)),
+    )
+
+
+def _status(ret: str) -> Status:
+    if ret in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+        return Status.OK
+    if ret in ("Infeasible_Problem_Detected", "Restoration_Failed"):
+        return Status.INFEASIBLE
+    if ret in ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"):
+        return Status.TIMEOUT
+    return Status.SOLVER_FAILED
+
+
+def _steps(positions_deg: Array, knots: Array) -> tuple[Array, Array]:
+    """Original step durations between knots and the mean velocity on each step."""
+    tau = np.diff(knots) * H_S
+    vel = np.diff(positions_deg[knots], axis=0) / tau[:, None]
+    return tau, vel
+
+
+def _initial_ratio(blocks: list[Block], cycle_time_s: float) -> float:
+    """Factor by which free motions are slower than recorded in the starting point."""
+    fixed = sum(b.min_s if b.kind == "dwell" else 0.0 for b in blocks) + sum(
+        b.original_s for b in blocks if b.kind == "fixed"
+    )
+    free = sum(b.original_s for b in blocks if b.kind == "free")
+    if free <= 0:
+        return 1.0
+    return max((cycle_time_s - fixed) * 0.999 / free, 1e-3)
+
+
+def _time_at(event_time: dict[tuple[str, int], Any], robot: str, index: int,
+             robots: list[_RobotVars], late: bool) -> Any:
+    if (robot, index) in event_time:
+        return event_time[(robot, index)]
+    # An index inside a dwell or fixed block: its end (leaving) or start (entering) is safe.
+    for rv in robots:
+        if rv.problem.robot_id != robot:
+            continue
+        for b in rv.blocks:
+            if b.start <= index <= b.stop:
+                return event_time[(robot, b.stop if late else b.start)]
+    raise KeyError(f"robot {robot} has no posture {index}")
+
+
+def _timings(robots: list[_RobotVars], xs: Array) -> tuple[dict[str, Array], dict[str, Array]]:
+    """Knot indices and times per robot (dwell and fixed-block ends included)."""
+    times: dict[str, Array] = {}
+    knots: dict[str, Array] = {}
+    for rv in robots:
+        idx: list[int] = []
+        ts: list[float] = []
+        clock = 0.0
+        for b, slot in zip(rv.blocks, rv.slots, strict=True):
+            if b.kind == "free":
+                assert slot is not None
+                u = xs[slot[0] : slot[0] + slot[1]]
+                tau, _ = _steps(rv.problem.positions_deg, b.knots)
+                local = np.concatenate([[0.0], np.cumsum(tau / u)])
+                block_idx = list(b.knots)
+                block_t = list(clock + local)
+                clock += float(local[-1])
+            else:
+                dur = float(xs[slot[0]]) if slot is not None else b.original_s
+                if b.kind == "fixed":
+                    block_idx = list(range(b.start, b.stop + 1))
+                    block_t = list(clock + (np.arange(b.stop - b.start + 1) * H_S) * (
+                        dur / b.original_s if b.original_s > 0 else 0.0))
+                else:
+                    block_idx = [b.start, b.stop]
+                    block_t = [clock, clock + dur]
+                clock += dur
+            if idx and idx[-1] == block_idx[0]:
+                block_idx, block_t = block_idx[1:], block_t[1:]
+            idx += [int(i) for i in block_idx]
+            ts += [float(t) for t in block_t]
+        times[rv.problem.robot_id] = np.array(ts)
+        knots[rv.problem.robot_id] = np.array(idx, dtype=int)
+    return times, knots
+
+
+def _constant_result(problem: CellProblem, robots: list[_RobotVars], t0: float) -> RetimeResult:
+    timings, knots = _timings(robots, np.zeros(0))
+    return RetimeResult(
+        Status.OK, 0.0, timings,
+        {rv.problem.robot_id: [(b.start, b.stop) for b in rv.blocks if b.kind != "dwell"]
+         for rv in robots},
+        knots=knots, message="nothing to re-time", build_s=time.perf_counter() - t0,
+    )

@@ -1,0 +1,90 @@
+"""Plain data in and out of the re-timing solver (picklable: it crosses process boundaries)."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from cellplan.sources import CycleOperation
+from cellplan.trajectory import H_S, Array, Limits
+
+
+class Status(enum.Enum):
+    OK = "ok"
+    INFEASIBLE = "infeasible"
+    SOLVER_FAILED = "solver_failed"
+    TIMEOUT = "timeout"
+
+
+@dataclass(frozen=True)
+class RobotProblem:
+    """One robot's recorded cycle, its limits and weights.
+
+    ``positions_deg`` are the original 12 ms postures; ``operations`` index into them.
+    """
+
+    robot_id: str
+    positions_deg: Array
+    operations: list[CycleOperation]
+    limits: Limits
+    weights: Array
+    knot_stride: int = 4
+
+    @property
+    def original_duration_s(self) -> float:
+        return (len(self.positions_deg) - 1) * H_S
+
+
+@dataclass(frozen=True)
+class ZoneConstraint:
+    """``t_enter(second) − t_leave(first) ≥ margin_s``: the first robot leaves before the second enters."""
+
+    first_robot: str
+    first_leave_index: int
+    second_robot: str
+    second_enter_index: int
+    margin_s: float = 0.1
+
+
+@dataclass(frozen=True)
+class CellProblem:
+    robots: list[RobotProblem]
+    cycle_time_s: float
+    constraints: list[ZoneConstraint] = field(default_factory=list)
+    mode: Literal["full", "sequential"] = "full"
+    time_limit_s: float = 60.0
+    # Safety margins on the solver's limits, per robot id (factors ≤ 1), tightened after a
+    # resampled output broke a limit.
+    limit_scale: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class RetimeResult:
+    """What a solve returns: a status, the times of every original posture, and the cost.
+
+    ``knots[robot]`` are original posture indices and ``timings[robot]`` the times at which the
+    re-timed motion passes them (increasing inside motions; a dwell is its two end indices). ``cost`` is the solver's acceleration cost over all robots in
+    (deg/s²)²·s. ``binding`` names the limit that makes the budget infeasible, when known.
+    """
+
+    status: Status
+    cost: float = float("nan")
+    timings: dict[str, Array] = field(default_factory=dict)
+    motions: dict[str, list[tuple[int, int]]] = field(default_factory=dict)
+    knots: dict[str, Array] = field(default_factory=dict)
+    message: str = ""
+    binding: str | None = None
+    build_s: float = 0.0
+    solve_s: float = 0.0
+    iterations: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return self.status is Status.OK
+
+
+def original_timing(problem: RobotProblem) -> Array:
+    return np.arange(len(problem.positions_deg)) * H_S
