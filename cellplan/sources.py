@@ -15,10 +15,11 @@ import numpy as np
 
 from cellplan import model
 from cellplan.errors import CellError, FormatError
+from cellplan.io._checks import MAX_STEP_DEG
 from cellplan.trajectory import H_S, Trajectory, split_segments
 
-MAX_JUMP_DEG = 5.0
-"""Largest posture change between two 12 ms records that we accept (≈ 420 °/s)."""
+MAX_JUMP_DEG = MAX_STEP_DEG
+"""Largest posture change between two 12 ms records that we accept (readers use the same)."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +54,7 @@ def load_cycle(loaded: model.LoadedCell, index: int) -> RobotCycle:
     tol = loaded.cell.options.standstill_tol_deg
     n_joints = len(model.joint_specs(robot))
     if robot.source is not None:
-        traj = load_trajectory(loaded, robot.source, (*loc, "source"), n_joints)
+        traj = load_trajectory(loaded, robot.source, (*loc, "source"), n_joints, robot)
         ops = [
             CycleOperation(s.kind, s.start, s.stop, s.duration_s)
             for s in split_segments(traj, tol)
@@ -102,13 +103,13 @@ def _concatenate(
         if isinstance(op, model.DwellOperation):
             if last is None:
                 raise loaded.error("a cycle cannot start with a dwell: put a motion first", oloc)
-            n = int(round(op.dwell_s / H_S))
+            n = round(op.dwell_s / H_S)
             pieces.append(np.repeat(last[None, :], n, axis=0))
             ops.append(CycleOperation("dwell", index, index + n, n * H_S, op.name, False,
                                       op.min_s, op.role))
             index += n
             continue
-        traj = load_trajectory(loaded, op.source, (*oloc, "source"), n_joints)
+        traj = load_trajectory(loaded, op.source, (*oloc, "source"), n_joints, robot)
         q = traj.positions_deg
         if last is not None:
             gap = float(np.abs(q[0] - last).max())
@@ -136,30 +137,103 @@ def load_trajectory(
     source: model.Source,
     loc: tuple[str | int, ...],
     n_joints: int,
+    robot: model.Robot | None = None,
 ) -> Trajectory:
-    """Read one source; a problem names the data file and line, or the cell file's line."""
+    """Read one source; a problem names the data file and line, or the cell file's line.
+
+    ``robot`` (default: the robot ``loc`` points into) gives a program's PTP limits.
+    Data files are read by their readers, which check columns, numbers, the 12 ms grid and
+    posture jumps line by line; inline samples get the same jump check here.
+    """
     if isinstance(source, model.SamplesSource):
-        try:
-            arr = np.array(source.samples, dtype=float)
-        except ValueError:
-            raise loaded.error("samples must all have the same number of joints", loc) from None
-        traj = Trajectory.on_grid(arr, source=f"{loaded.label} (samples)")
-        label = loaded.label
-    elif isinstance(source, model.EmiSource):
+        traj = _samples(loaded, source, loc)
+    elif isinstance(source, model.ProgramSource):
+        traj = _program(loaded, source, loc, robot or _robot_at(loaded, loc))
+    else:
+        traj = _data_file(loaded, source, loc, n_joints)
+    _check_shape(traj, n_joints, traj.source or loaded.label, loaded, loc)
+    return traj
+
+
+def _data_file(
+    loaded: model.LoadedCell,
+    source: model.EmiSource | model.LogSource | model.TraceSource,
+    loc: tuple[str | int, ...],
+    n_joints: int,
+) -> Trajectory:
+    key, rel = (
+        ("emi", source.emi) if isinstance(source, model.EmiSource)
+        else ("log", source.log) if isinstance(source, model.LogSource)
+        else ("trace", source.trace)
+    )
+    path = loaded.resolve(rel)
+    if not path.is_file():
+        raise loaded.error(f"data file '{rel}' not found (looked at {path})", (*loc, key),
+                           hint="data paths are relative to the cell file")
+    if isinstance(source, model.EmiSource):
         from cellplan.io import emi
 
-        path = loaded.resolve(source.emi)
-        label = str(path)
-        if not path.exists():
-            raise loaded.error(f"data file '{source.emi}' not found (looked at {path})",
-                               (*loc, "emi"))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", emi.CrcMismatchWarning)
-            traj = emi.read(path).trajectory
-    else:
-        raise loaded.error(f"source type {type(source).__name__} is not supported yet", loc)
-    _check_shape(traj, n_joints, label, loaded, loc)
-    return traj
+            return emi.read(path).trajectory
+    if isinstance(source, model.LogSource):
+        from cellplan.io import logger
+
+        return logger.read(path, n_joints=n_joints).trajectory
+    from cellplan.io import trace
+
+    return trace.read(path, source.columns, n_joints=n_joints).trajectory
+
+
+def _samples(
+    loaded: model.LoadedCell, source: model.SamplesSource, loc: tuple[str | int, ...]
+) -> Trajectory:
+    widths = {len(row) for row in source.samples}
+    if len(widths) != 1:
+        first = len(source.samples[0])
+        k = next(i for i, row in enumerate(source.samples) if len(row) != first)
+        raise loaded.error(
+            f"sample {k} has {len(source.samples[k])} values, sample 0 has {first}",
+            (*loc, "samples", k),
+        )
+    arr = np.array(source.samples, dtype=float)
+    if not np.isfinite(arr).all():
+        k = int(np.nonzero(~np.isfinite(arr).all(axis=1))[0][0])
+        raise loaded.error(f"sample {k} has a NaN or infinite value", (*loc, "samples", k))
+    steps = np.abs(np.diff(arr, axis=0))
+    if len(steps) and steps.max() > MAX_JUMP_DEG:
+        k = int(np.argmax(steps.max(axis=1)))
+        j = int(np.argmax(steps[k]))
+        raise loaded.error(
+            f"joint {j + 1} jumps {steps[k, j]:.3f}° from sample {k} to {k + 1} in one 12 ms "
+            f"step: no robot can move like that (max {MAX_JUMP_DEG:g}° per step)",
+            (*loc, "samples", k + 1),
+        )
+    return Trajectory.on_grid(arr, source=f"{loaded.label} (samples)")
+
+
+def _program(
+    loaded: model.LoadedCell,
+    source: model.ProgramSource,
+    loc: tuple[str | int, ...],
+    robot: model.Robot,
+) -> Trajectory:
+    from cellplan import ptp
+
+    try:
+        return ptp.generate(source, ptp.axes_for(robot), source=f"{loaded.label} (program)")
+    except ptp.ProgramError as e:
+        where: tuple[str | int, ...] = (
+            (*loc, "program", e.step, e.field or "ptp") if e.step is not None
+            else (*loc, e.field or "program")
+        )
+        raise loaded.error(e.message, where) from None
+
+
+def _robot_at(loaded: model.LoadedCell, loc: tuple[str | int, ...]) -> model.Robot:
+    if len(loc) >= 2 and loc[0] == "robots" and isinstance(loc[1], int):
+        return loaded.cell.robots[loc[1]]
+    raise ValueError("load_trajectory of a program needs the robot")
 
 
 def _check_shape(
@@ -175,16 +249,6 @@ def _check_shape(
         )
     if traj.n_records < 1:
         raise FormatError("no records", file=label)
-    steps = np.abs(np.diff(traj.positions_deg, axis=0))
-    if len(steps):
-        k = int(np.argmax(steps.max(axis=1)))
-        if steps[k].max() > MAX_JUMP_DEG:
-            j = int(np.argmax(steps[k]))
-            raise FormatError(
-                f"joint {j + 1} jumps {steps[k, j]:.2f}° in one 12 ms step between records "
-                f"{k} and {k + 1}: no robot can move like that (max {MAX_JUMP_DEG}°/step)",
-                file=label,
-            )
 
 
 __all__ = ["CellError", "CycleOperation", "RobotCycle", "load_cycle", "load_trajectory"]

@@ -82,11 +82,12 @@ def read(
     name: str | None = None,
     groomed: bool = True,
     max_step_deg: float = MAX_STEP_DEG,
+    n_joints: int = N_JOINTS,
 ) -> LogFile:
     """Read a logger file; ``FormatError`` names the file, the line and the problem."""
     label = name or str(path)
     return loads(read_text(path, label, "logger"), name=label, groomed=groomed,
-                 max_step_deg=max_step_deg)
+                 max_step_deg=max_step_deg, n_joints=n_joints)
 
 
 def loads(
