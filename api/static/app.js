@@ -1,0 +1,205 @@
+// The cellplan page: pick an example or upload a cell, submit it as a job, follow its progress,
+// show the result. Plain ES modules, no framework, no build step.
+
+import * as api from "./api.js";
+import { el } from "./dom.js";
+import { renderResult } from "./render.js";
+
+const $ = (selector) => document.querySelector(selector);
+let examples = [];
+let watching = null; // AbortController of the job being followed
+
+// --- errors ----------------------------------------------------------------------------------
+
+/** "file:line, field" of one problem entry, as far as it is known. */
+function where(p) {
+  const file = p.file ?? p.filename;
+  const place = file ? (p.line ? `${file}:${p.line}` : file) : (p.line ? `line ${p.line}` : "");
+  const field = p.field ?? p.loc ?? p.pointer;
+  return [place, field ? `field ${Array.isArray(field) ? field.join(".") : field}` : ""]
+    .filter(Boolean).join(", ");
+}
+
+function problemItem(p) {
+  if (typeof p === "string") return el("li", {}, p);
+  const at = where(p);
+  return el("li", {}, at ? el("code", { class: "where" }, at) : null, at ? " " : null,
+    p.message ?? p.detail ?? p.msg ?? "", p.hint ? el("span", { class: "hint" }, ` (${p.hint})`) : null);
+}
+
+/** Show an RFC 9457 problem document (or any Error) in the alert section. */
+export function showProblem(problem) {
+  const doc = problem instanceof api.ApiProblem ? problem.problem
+    : problem instanceof Error ? { title: "Error", detail: problem.message } : problem;
+  $("#problem-title").textContent = doc.title || "Error";
+  const status = doc.status ? ` (HTTP ${doc.status})` : "";
+  const own = where(doc);
+  $("#problem-detail").textContent = `${doc.detail ?? ""}${own ? ` [${own}]` : ""}${status}`.trim();
+  const list = doc.errors ?? doc.problems ?? [];
+  $("#problem-list").replaceChildren(...(Array.isArray(list) ? list : []).map(problemItem));
+  $("#problem").hidden = false;
+}
+
+const clearProblem = () => { $("#problem").hidden = true; };
+
+// --- examples --------------------------------------------------------------------------------
+
+async function loadExamples() {
+  const select = $("#example");
+  try {
+    const answer = await api.listExamples();
+    examples = Array.isArray(answer) ? answer : answer.examples ?? answer.items ?? [];
+  } catch (err) {
+    examples = [];
+    select.replaceChildren(el("option", { value: "" }, "No examples available"));
+    if (!(err instanceof api.ApiProblem && err.problem.status === 404)) showProblem(err);
+    return;
+  }
+  select.replaceChildren(...examples.map((ex) => el("option", { value: ex.name ?? ex.id },
+    ex.title ?? ex.name ?? ex.id)));
+  if (!examples.length) select.append(el("option", { value: "" }, "No examples available"));
+  describeExample();
+}
+
+function describeExample() {
+  const ex = examples.find((e) => (e.name ?? e.id) === $("#example").value);
+  $("#example-description").textContent = ex?.description ?? "";
+}
+
+function syncSourceChoice() {
+  const upload = $("#source-upload").checked;
+  $("#upload-group").classList.toggle("inactive", !upload);
+  $("#example-group").classList.toggle("inactive", upload);
+  $("#example").disabled = upload;
+  $("#cell-file").disabled = !upload;
+  $("#data-files").disabled = !upload;
+  $("#check-button").disabled = !upload;
+}
+
+// --- jobs ------------------------------------------------------------------------------------
+
+function setBusy(busy) {
+  $("#submit-button").disabled = busy;
+  $("#job-form").setAttribute("aria-busy", busy ? "true" : "false");
+}
+
+function progressOf(state) {
+  const p = state.progress ?? {};
+  const done = p.done ?? p.orders_done ?? state.orders_done;
+  const total = p.total ?? p.orders_total ?? state.orders_total;
+  return { done, total, phase: p.phase ?? state.phase ?? "" };
+}
+
+function showState(state) {
+  const bar = $("#job-progress");
+  const { done, total, phase } = progressOf(state);
+  let text = state.status;
+  if (state.status === "succeeded") {
+    bar.max = 1; bar.value = 1;
+  } else if (Number.isFinite(total) && total > 0 && Number.isFinite(done)) {
+    bar.max = total; bar.value = Math.min(done, total);
+    text = `${state.status}: ${phase ? `${phase}, ` : ""}${done} of ${total}`;
+  } else {
+    bar.removeAttribute("value"); // indeterminate while nothing is counted yet
+    if (phase) text = `${state.status}: ${phase}`;
+  }
+  bar.setAttribute("aria-valuetext", text);
+  $("#job-phase").textContent = text;
+  $("#job").dataset.status = state.status;
+  $("#cancel-button").hidden = ["succeeded", "failed", "cancelled"].includes(state.status);
+}
+
+async function follow(id) {
+  watching?.abort();
+  const controller = new AbortController();
+  watching = controller;
+  $("#job-id").textContent = id;
+  $("#job").hidden = false;
+  $("#result").hidden = true;
+  showState({ status: "queued" });
+  if (location.hash !== `#job=${id}`) history.replaceState(null, "", `#job=${id}`);
+  setBusy(true);
+  try {
+    const final = await api.watchJob(id, showState, { signal: controller.signal });
+    if (final.status === "succeeded") {
+      const report = await api.getReport(id);
+      renderResult(document, id, report, final);
+      $("#result").hidden = false;
+      $("#result-heading").focus?.();
+    } else if (final.status === "failed") {
+      const err = final.error ?? {};
+      showProblem(typeof err === "string" ? { title: "The job failed", detail: err }
+        : { title: err.title ?? "The job failed", ...err });
+    }
+  } catch (err) {
+    if (err?.name !== "AbortError") showProblem(err);
+  } finally {
+    if (watching === controller) { watching = null; setBusy(false); }
+  }
+}
+
+async function submit(event) {
+  event.preventDefault();
+  clearProblem();
+  $("#check-result").hidden = true;
+  api.setToken($("#token").value.trim());
+  const key = api.newKey();
+  setBusy(true);
+  try {
+    let job;
+    if ($("#source-upload").checked) {
+      const cell = $("#cell-file").files[0];
+      if (!cell) throw new api.ApiProblem({ title: "No cell file", detail: "Choose a cell file to upload.", field: "cell" });
+      job = await api.submitUpload(cell, [...$("#data-files").files], key);
+    } else {
+      const name = $("#example").value;
+      const example = examples.find((e) => (e.name ?? e.id) === name);
+      if (!example) throw new api.ApiProblem({ title: "No example", detail: "Pick an example cell.", field: "example" });
+      job = await api.submitExample(example, key);
+    }
+    setBusy(false);
+    await follow(job.id ?? job.job_id);
+  } catch (err) {
+    setBusy(false);
+    showProblem(err);
+  }
+}
+
+async function check() {
+  clearProblem();
+  api.setToken($("#token").value.trim());
+  const cell = $("#cell-file").files[0];
+  if (!cell) { showProblem({ title: "No cell file", detail: "Choose a cell file to check.", field: "cell" }); return; }
+  try {
+    const answer = await api.checkUpload(cell, [...$("#data-files").files]);
+    const problems = answer.problems ?? answer.errors ?? [];
+    $("#check-summary").textContent = problems.length
+      ? `${problems.length} problem${problems.length === 1 ? "" : "s"} found.` : "The cell is valid.";
+    $("#check-list").replaceChildren(...problems.map(problemItem));
+    $("#check-result").hidden = false;
+  } catch (err) {
+    showProblem(err);
+  }
+}
+
+async function cancel() {
+  const id = $("#job-id").textContent;
+  try { await api.cancelJob(id); } catch (err) { showProblem(err); }
+}
+
+function init() {
+  $("#token").value = api.getToken();
+  $("#job-form").addEventListener("submit", submit);
+  $("#check-button").addEventListener("click", check);
+  $("#cancel-button").addEventListener("click", cancel);
+  $("#example").addEventListener("change", describeExample);
+  for (const radio of document.querySelectorAll("input[name=source]")) {
+    radio.addEventListener("change", syncSourceChoice);
+  }
+  syncSourceChoice();
+  void loadExamples();
+  const match = /^#job=([\w.-]+)$/.exec(location.hash);
+  if (match) void follow(match[1]);
+}
+
+init();

@@ -1,0 +1,198 @@
+// The result view of a finished job, built from its report.json (DESIGN.md contracts): the
+// chosen zone order, every order considered, savings per robot, the zone Gantt, the plots the
+// job wrote and the download links.
+
+import { blobUrl, fileUrl, getToken, zipUrl } from "./api.js";
+import { el, fmt, isNum, pct, pick, savingPct } from "./dom.js";
+import { renderGantt } from "./gantt.js";
+
+/** robots as {id: robot}, whether the report holds a map or a list with ids. */
+export function robotsOf(report) {
+  const robots = report?.robots;
+  if (Array.isArray(robots)) return Object.fromEntries(robots.map((r) => [r.id, r]));
+  return robots && typeof robots === "object" ? robots : {};
+}
+
+/** A sequence as [[zone, [robot ids]]], from {zone: ids} or [{zone, robots}]. */
+function entriesOf(sequence) {
+  if (Array.isArray(sequence)) {
+    return sequence.map((s) => [String(s.zone), (s.robots || s.order || []).map(String)]);
+  }
+  if (sequence && typeof sequence === "object") {
+    return Object.entries(sequence).map(([zone, ids]) => [zone, (ids || []).map(String)]);
+  }
+  return [];
+}
+
+const sequenceText = (sequence) =>
+  entriesOf(sequence).map(([zone, ids]) => `${zone}: ${ids.join(" → ")}`).join("; ");
+
+const sameSequence = (a, b) => sequenceText(a) === sequenceText(b);
+
+function renderChosen(report) {
+  const entries = entriesOf(report.sequence);
+  if (!entries.length) return [el("dt", {}, "No shared zones"), el("dd", {}, "nothing to order")];
+  return entries.flatMap(([zone, ids]) => [el("dt", {}, zone), el("dd", {}, ids.join(" → "))]);
+}
+
+function statusClass(status) {
+  const s = String(status || "").toLowerCase();
+  if (s === "ok" || s === "optimal" || s === "succeeded") return "ok";
+  if (s.includes("prun") || s.includes("deadlock") || s.includes("skip")) return "pruned";
+  return "bad";
+}
+
+function renderOrders(report) {
+  const orders = Array.isArray(report.orders) ? report.orders : [];
+  if (!orders.length) {
+    return [el("tr", {}, el("td", { colspan: 5 }, "Only one order was possible."))];
+  }
+  return orders.map((order, i) => {
+    const chosen = order.chosen === true || (order.chosen === undefined
+      && sameSequence(order.sequence, report.sequence) && statusClass(order.status) === "ok");
+    const note = order.reason || order.message || order.why || "";
+    return el("tr", { class: chosen ? "chosen" : undefined, "aria-current": chosen ? "true" : undefined },
+      el("td", { class: "num" }, String(i + 1)),
+      el("td", {}, sequenceText(order.sequence) || "–"),
+      el("td", {}, el("span", { class: `status ${statusClass(order.status)}` },
+        String(order.status ?? "–"))),
+      el("td", { class: "num" }, fmt(order.cost)),
+      el("td", {}, chosen ? el("strong", {}, "chosen") : null, chosen && note ? " " : null, note));
+  });
+}
+
+/** Predicted energy of a robot: the fields the report has, as short text. */
+function energyText(robot) {
+  const e = robot.predicted_energy ?? robot.energy ?? robot.energy_prediction;
+  if (e === undefined || e === null) return null;
+  if (isNum(e)) return `${fmt(e)} J`;
+  if (typeof e !== "object") return String(e);
+  const original = pick(e, "original_j", "energy_original_j", "original");
+  const optimized = pick(e, "optimized_j", "energy_optimized_j", "optimized");
+  if (original !== null && optimized !== null) {
+    const saving = pick(e, "saving_pct") ?? savingPct(original, optimized);
+    return `${fmt(original)} → ${fmt(optimized)} J (${pct(saving)})`;
+  }
+  return Object.entries(e).filter(([, v]) => isNum(v) || typeof v === "string")
+    .map(([k, v]) => `${k.replaceAll("_", " ")}: ${isNum(v) ? fmt(v) : v}`).join(", ");
+}
+
+function renderSavings(report, table) {
+  const robots = Object.entries(robotsOf(report));
+  const energy = robots.map(([, r]) => energyText(r));
+  const hasEnergy = energy.some((e) => e !== null);
+  const heads = ["Robot", "Duration (s)", "Cost original", "Cost optimised", "Saving",
+    "Path deviation (°)", "Max |velocity| (°/s)"];
+  if (hasEnergy) heads.push("Predicted energy");
+  table.tHead.replaceChildren(el("tr", {}, heads.map((h) => el("th", { scope: "col" }, h))));
+  table.tBodies[0].replaceChildren(...robots.map(([id, r], i) => {
+    const saving = savingPct(r.cost_original, r.cost_optimized);
+    const vmax = Array.isArray(r.max_abs_velocity)
+      ? r.max_abs_velocity.map((v) => fmt(v, 3)).join(", ") : fmt(r.max_abs_velocity);
+    return el("tr", { "data-robot": id },
+      el("th", { scope: "row" }, id),
+      el("td", { class: "num" }, fmt(r.duration_s)),
+      el("td", { class: "num" }, fmt(r.cost_original)),
+      el("td", { class: "num" }, fmt(r.cost_optimized)),
+      el("td", { class: `num saving${saving !== null && saving < 0 ? " worse" : ""}` }, pct(saving)),
+      el("td", { class: "num" }, fmt(r.path_deviation_deg)),
+      el("td", { class: "num" }, vmax),
+      hasEnergy ? el("td", {}, energy[i] ?? "–") : null);
+  }));
+}
+
+/** The job's output files as name -> URL (from the job's file list, else the files route). */
+function fileUrls(jobId, report, job) {
+  const urls = new Map();
+  for (const f of Array.isArray(job?.files) ? job.files : []) {
+    const name = typeof f === "string" ? f : f?.name;
+    if (typeof name === "string") urls.set(name, typeof f?.url === "string" ? f.url : fileUrl(jobId, name));
+  }
+  const listed = Array.isArray(report.plots) ? report.plots
+    : report.plots && typeof report.plots === "object" ? Object.values(report.plots) : [];
+  for (const p of listed) {
+    const name = (typeof p === "string" ? p : p?.file ?? p?.name ?? p?.path);
+    if (typeof name !== "string") continue;
+    const base = name.split("/").pop();
+    if (!urls.has(base)) urls.set(base, fileUrl(jobId, base));
+  }
+  return urls;
+}
+
+/** The PNG plots among the job's files, as [[name, url]]. */
+export function plotFiles(urls) {
+  return [...urls].filter(([name]) => name.toLowerCase().endsWith(".png"));
+}
+
+const plotCaption = (name) => name.replace(/\.png$/i, "").replaceAll("_", " ")
+  .replace(/\bvelocity\b/, "velocity, original vs optimised")
+  .replace(/\bacceleration\b/, "acceleration, original vs optimised");
+
+/** Images src by token-less URL, or by a fetched object URL when a token is set. */
+async function setSource(img, url) {
+  if (!getToken()) { img.src = url; return; }
+  try { img.src = await blobUrl(url); } catch { img.alt += " (could not be loaded)"; }
+}
+
+function renderPlots(plots, container) {
+  if (!plots.length) {
+    container.replaceChildren(el("p", { class: "hint" }, "The job wrote no plots."));
+    return;
+  }
+  container.replaceChildren(...plots.map(([name, url]) => {
+    const img = el("img", { alt: plotCaption(name), "data-plot": name });
+    void setSource(img, url);
+    return el("figure", {}, img, el("figcaption", {}, plotCaption(name)));
+  }));
+}
+
+/** A download link; with a token it fetches the file with the header and saves the blob. */
+function downloadLink(url, name, text) {
+  const link = el("a", { href: url, download: name }, text);
+  link.addEventListener("click", async (event) => {
+    if (!getToken() || link.dataset.blob) return;
+    event.preventDefault();
+    link.href = await blobUrl(url);
+    link.dataset.blob = "1";
+    link.click();
+  });
+  return link;
+}
+
+function renderDownloads(jobId, report, urls) {
+  const items = Object.entries(robotsOf(report)).map(([id, r]) => {
+    const name = (typeof r.emi === "string" && r.emi ? r.emi : `${id}.emi`).split("/").pop();
+    return el("li", {}, downloadLink(urls.get(name) ?? fileUrl(jobId, name), name,
+      `${name} (robot ${id})`));
+  });
+  items.push(el("li", {}, downloadLink(zipUrl(jobId), `${jobId}.zip`, "files.zip (all files)")));
+  items.push(el("li", {}, downloadLink(`/api/v1/jobs/${encodeURIComponent(jobId)}/report`,
+    "report.json", "report.json")));
+  return items;
+}
+
+function summaryText(report) {
+  const robots = Object.values(robotsOf(report));
+  const orig = robots.reduce((s, r) => s + (isNum(r.cost_original) ? r.cost_original : 0), 0);
+  const opt = robots.reduce((s, r) => s + (isNum(r.cost_optimized) ? r.cost_optimized : 0), 0);
+  const parts = [`Cell ${report.cell ?? "?"}`, `${robots.length} robot${robots.length === 1 ? "" : "s"}`,
+    `cycle time ${fmt(report.cycle_time_s)} s`];
+  const saving = savingPct(orig, opt);
+  if (saving !== null) parts.push(`acceleration cost ${pct(saving)} lower in total`);
+  const t = report.timings;
+  const total = pick(t, "total_s", "wall_s") ?? (t ? (pick(t, "build_s") ?? 0) + (pick(t, "solve_s") ?? 0) : null);
+  if (total) parts.push(`solved in ${fmt(total, 3)} s`);
+  return `${parts.join(", ")}.`;
+}
+
+/** Fill the #result section from a report (and the finished job state, for its file list). */
+export function renderResult(root, jobId, report, job) {
+  root.querySelector("#result-summary").textContent = summaryText(report);
+  root.querySelector("#chosen-order").replaceChildren(...renderChosen(report));
+  root.querySelector("#orders tbody").replaceChildren(...renderOrders(report));
+  renderSavings(report, root.querySelector("#savings"));
+  root.querySelector("#gantt").replaceChildren(renderGantt(robotsOf(report), report.cycle_time_s));
+  const urls = fileUrls(jobId, report, job);
+  renderPlots(plotFiles(urls), root.querySelector("#plots"));
+  root.querySelector("#downloads").replaceChildren(...renderDownloads(jobId, report, urls));
+}
