@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from concurrent.futures import Executor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -18,6 +18,7 @@ from cellplan import model, sources
 from cellplan.errors import CellError, InfeasibleError
 from cellplan.resample import resample_timing
 from cellplan.retime import CellProblem, RetimeResult, RobotProblem, Status, solve
+from cellplan.retime.problem import DEFAULT_LIMIT_SCALE
 from cellplan.trajectory import (
     H_S,
     Array,
@@ -166,13 +167,20 @@ def plan(
     return out
 
 
-def _checked_outputs(
+def solve_checked(
     problem: CellProblem,
-    result: RetimeResult,
-    cycles: list[sources.RobotCycle],
-    report: Progress,
-) -> tuple[list[RobotPlan], RetimeResult]:
-    """Resample, check limits and path; tighten the limits and re-solve when the output breaks one."""
+    result: RetimeResult | None = None,
+    report: Progress = _no_progress,
+) -> tuple[RetimeResult, dict[str, Array], CellProblem]:
+    """Solve (unless ``result`` is given), resample to 12 ms and check every record's limits.
+
+    When a resampled output breaks a limit, that robot's limit in the NLP is tightened by the
+    excess and the cell is solved again (at most ``LIMIT_RETRIES`` times). Returns the result,
+    the 12 ms records per robot and the problem finally solved. Raises ``InfeasibleError`` when
+    there is no valid timing: no EMI that breaks a limit ever leaves this function.
+    """
+    if result is None:
+        result = solve(problem)
     for attempt in range(LIMIT_RETRIES + 1):
         if not result.ok:
             raise InfeasibleError(
@@ -181,49 +189,70 @@ def _checked_outputs(
                 hint=f"binding limit: {result.binding}" if result.binding else None,
             )
         report("check", attempt, LIMIT_RETRIES + 1)
-        robots = [
-            _robot_plan(rp, cycle, result, problem.cycle_time_s)
-            for rp, cycle in zip(problem.robots, cycles, strict=True)
-        ]
-        bad = [r for r in robots if r.violations]
-        if not bad:
-            far = [r for r in robots if r.path_deviation_deg > MAX_PATH_DEVIATION_DEG]
-            if far:
-                raise CellError(
-                    f"robot {far[0].robot_id}: re-timed output leaves the path by "
-                    f"{far[0].path_deviation_deg:.3f}° (max {MAX_PATH_DEVIATION_DEG}°)",
-                    hint="lower options.knot_stride",
-                )
-            return robots, result
+        outputs = {
+            rp.robot_id: resample_timing(
+                rp.positions_deg,
+                result.knots[rp.robot_id],
+                result.timings[rp.robot_id],
+                result.motions[rp.robot_id],
+                problem.cycle_time_s,
+            )
+            for rp in problem.robots
+        }
+        violations = {
+            rp.robot_id: v
+            for rp in problem.robots
+            if (v := check_limits(outputs[rp.robot_id], rp.limits))
+        }
+        if not violations:
+            return result, outputs, problem
         scale = dict(problem.limit_scale)
-        for r in bad:
-            v, a, j = scale.get(r.robot_id, (1.0, 1.0, 1.0))
-            for viol in r.violations:
+        for rid, viols in violations.items():
+            v, a, j = scale.get(rid, DEFAULT_LIMIT_SCALE)
+            for viol in viols:
                 f = 0.98 * viol.limit / abs(viol.value)
                 if viol.quantity == "velocity":
-                    v = min(v, f * v)
+                    v *= f
                 elif viol.quantity == "acceleration":
-                    a = min(a, f * a)
+                    a *= f
                 else:
-                    j = min(j, f * j)
-            scale[r.robot_id] = (v, a, j)
-        problem = CellProblem(problem.robots, problem.cycle_time_s, problem.constraints,
-                              problem.mode, problem.time_limit_s, scale)
+                    j *= f
+            scale[rid] = (v, a, j)
+        problem = replace(problem, limit_scale=scale)
         result = solve(problem)
-    worst = bad[0].violations[0]
+    rid, viols = next(iter(violations.items()))
     raise InfeasibleError(
-        f"robot {bad[0].robot_id}: the re-timed 12 ms records still break a limit after "
-        f"{LIMIT_RETRIES} tighter solves: {worst}",
+        f"robot {rid}: the re-timed 12 ms records still break a limit after "
+        f"{LIMIT_RETRIES} tighter solves: {viols[0]}",
         hint="raise that limit, give more cycle time, or lower options.knot_stride",
     )
 
 
+def _checked_outputs(
+    problem: CellProblem,
+    result: RetimeResult,
+    cycles: list[sources.RobotCycle],
+    report: Progress,
+) -> tuple[list[RobotPlan], RetimeResult]:
+    """Resample and check (``solve_checked``), then refuse outputs that leave the path."""
+    result, outputs, problem = solve_checked(problem, result, report)
+    robots = [
+        _robot_plan(rp, cycle, result, outputs[rp.robot_id])
+        for rp, cycle in zip(problem.robots, cycles, strict=True)
+    ]
+    far = [r for r in robots if r.path_deviation_deg > MAX_PATH_DEVIATION_DEG]
+    if far:
+        raise CellError(
+            f"robot {far[0].robot_id}: re-timed output leaves the path by "
+            f"{far[0].path_deviation_deg:.3f}° (max {MAX_PATH_DEVIATION_DEG}°)",
+            hint="lower options.knot_stride",
+        )
+    return robots, result
+
+
 def _robot_plan(rp: RobotProblem, cycle: sources.RobotCycle, result: RetimeResult,
-                cycle_time_s: float) -> RobotPlan:
+                optimized: Array) -> RobotPlan:
     rid = rp.robot_id
-    optimized = resample_timing(
-        rp.positions_deg, result.knots[rid], result.timings[rid], result.motions[rid], cycle_time_s
-    )
     original = _hold_to(rp.positions_deg, len(optimized))
     return RobotPlan(
         robot_id=rid,

@@ -116,10 +116,14 @@ class Segment:
         return self.stop - self.start
 
 
-def split_segments(traj: Trajectory, tol_deg: float = STANDSTILL_TOL_DEG) -> list[Segment]:
+def split_segments(
+    traj: Trajectory, tol_deg: float = STANDSTILL_TOL_DEG, min_still_steps: int = 2
+) -> list[Segment]:
     """Cut a trajectory into motions between standstills and the dwells between them.
 
-    A step whose every joint moves by at most ``tol_deg`` is standing still. Motions start at
+    A step whose every joint moves by at most ``tol_deg`` is standing still; a standstill needs
+    ``min_still_steps`` such steps in a row (3 equal records, as the logger grooming uses), so a
+    single repeated record inside a motion is a duplicate posture, not a stop. Motions start at
     the last record of a dwell and end at the first record of the next, so segments share their
     boundary records. A robot that never moves is one dwell.
     """
@@ -129,6 +133,18 @@ def split_segments(traj: Trajectory, tol_deg: float = STANDSTILL_TOL_DEG) -> lis
     if n < 2:
         return [Segment("dwell", 0, max(n - 1, 0), 0.0)]
     still = np.abs(np.diff(q, axis=0)).max(axis=1) <= tol_deg
+    # Short still runs between moving steps belong to the motion.
+    i = 0
+    while i < n - 1:
+        if still[i]:
+            j = i
+            while j < n - 1 and still[j]:
+                j += 1
+            if j - i < min_still_steps and i > 0 and j < n - 1:
+                still[i:j] = False
+            i = j
+        else:
+            i += 1
     segments: list[Segment] = []
     i = 0
     while i < n - 1:

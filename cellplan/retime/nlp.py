@@ -23,7 +23,13 @@ from typing import Any
 import numpy as np
 
 from cellplan.retime.blocks import Block, blocks_of
-from cellplan.retime.problem import CellProblem, RetimeResult, RobotProblem, Status
+from cellplan.retime.problem import (
+    DEFAULT_LIMIT_SCALE,
+    CellProblem,
+    RetimeResult,
+    RobotProblem,
+    Status,
+)
 from cellplan.trajectory import H_S, Array
 
 U_MIN = 1e-3
@@ -38,7 +44,7 @@ class _RobotVars:
 
 
 def _scale(problem: CellProblem, robot_id: str) -> tuple[float, float, float]:
-    return problem.limit_scale.get(robot_id, (1.0, 1.0, 1.0))
+    return problem.limit_scale.get(robot_id, DEFAULT_LIMIT_SCALE)
 
 
 def solve_nlp(problem: CellProblem) -> RetimeResult:

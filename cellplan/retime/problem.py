@@ -12,6 +12,11 @@ from cellplan.sources import CycleOperation
 from cellplan.trajectory import H_S, Array, Limits
 
 
+DEFAULT_LIMIT_SCALE = (1.0, 0.97, 0.97)
+"""Factors on velocity, acceleration and jerk limits in the NLP: the 12 ms output differs a
+little from the solver's knot model, and a small margin avoids most re-solves."""
+
+
 class Status(enum.Enum):
     OK = "ok"
     INFEASIBLE = "infeasible"
@@ -56,8 +61,8 @@ class CellProblem:
     constraints: list[ZoneConstraint] = field(default_factory=list)
     mode: Literal["full", "sequential"] = "full"
     time_limit_s: float = 60.0
-    # Safety margins on the solver's limits, per robot id (factors ≤ 1), tightened after a
-    # resampled output broke a limit.
+    # Factors (≤ 1) on velocity, acceleration and jerk limits per robot id; robots not listed
+    # use DEFAULT_LIMIT_SCALE. Tightened after a resampled output broke a limit.
     limit_scale: dict[str, tuple[float, float, float]] = field(default_factory=dict)
 
 
