@@ -1,0 +1,100 @@
+"""What a sequencing search returns: every candidate order and the best one, as plain data."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from cellplan.retime.problem import RetimeResult
+from cellplan.sequencing.orders import ZoneOrder
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One zone order and what became of it.
+
+    ``status``: a solver status value (``ok``, ``infeasible``, ``solver_failed``, ``timeout``),
+    ``deadlock`` / ``contradicts visit order`` (pruned on the precedence graph, ``cycle`` says
+    why), ``bounded`` (not scored: its bound cannot beat the best) or ``not scored`` (time limit).
+    ``lower_bound`` is the surrogate MILP bound when the MILP proposed the order.
+    """
+
+    order: ZoneOrder
+    status: str
+    cost: float | None
+    lower_bound: float | None
+    reason: str
+    cycle: tuple[str, ...] | None
+    result: RetimeResult | None
+
+    def to_dict(self) -> dict[str, object]:
+        out: dict[str, object] = {
+            "order": self.order.to_dict(),
+            "label": self.order.label,
+            "status": self.status,
+            "cost": None if self.cost is None else round(self.cost, 6),
+        }
+        if self.lower_bound is not None:
+            out["lower_bound"] = round(self.lower_bound, 6)
+        if self.reason:
+            out["reason"] = self.reason
+        if self.cycle is not None:
+            out["cycle"] = list(self.cycle)
+        return out
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """The outcome of ``search``.
+
+    ``proven``: no order left unscored could beat ``best``. ``gap`` is (best − lower bound)/best
+    (0 when proven, ``inf`` when unknown). ``bound_scale`` is κ, the factor applied to surrogate
+    bounds (MILP search only).
+    """
+
+    best: Candidate | None
+    candidates: list[Candidate]
+    strategy: str
+    n_orders: int
+    n_scored: int
+    n_pruned: int
+    lower_bound: float | None
+    proven: bool
+    gap: float | None
+    elapsed_s: float
+    bound_scale: float | None = None
+    milp_solves: int = 0
+
+    @property
+    def best_order(self) -> ZoneOrder | None:
+        return None if self.best is None else self.best.order
+
+    @property
+    def best_result(self) -> RetimeResult | None:
+        return None if self.best is None else self.best.result
+
+    def sequence(self) -> dict[str, list[str]]:
+        """Zone -> robot ids in entry order of the best order (empty without one)."""
+        return {} if self.best is None else self.best.order.sequence()
+
+    def to_dict(self) -> dict[str, object]:
+        def num(x: float | None) -> float | None:
+            return None if x is None or not math.isfinite(x) else round(x, 6)
+
+        return {
+            "strategy": self.strategy,
+            "n_orders": self.n_orders,
+            "n_scored": self.n_scored,
+            "n_pruned": self.n_pruned,
+            "best": None if self.best is None else self.best.order.to_dict(),
+            "best_cost": None if self.best is None else num(self.best.cost),
+            "lower_bound": num(self.lower_bound),
+            "proven": self.proven,
+            "gap": num(self.gap) if self.gap is not None and math.isfinite(self.gap) else None,
+            "bound_scale": num(self.bound_scale),
+            "milp_solves": self.milp_solves,
+            "elapsed_s": round(self.elapsed_s, 3),
+        }
+
+
+__all__ = ["Candidate", "SearchResult"]

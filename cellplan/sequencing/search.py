@@ -1,0 +1,268 @@
+"""The search for the best zone order: exhaustive for small cells, MILP-guided for large ones.
+
+Candidates are scored by a worker function (default ``score_order``: the re-timing NLP) on any
+``concurrent.futures.Executor``; what is shipped is a plain ``CellProblem`` (picklable), solver
+objects are built inside the worker.
+
+- ``exhaustive``: every combination of zone orders; deadlocks are pruned on the precedence graph
+  and reported with their cycle; all others are scored. Proven when every score came back.
+- ``milp``: the order MILP (``milp.OrderMilp``) proposes orders by increasing surrogate bound;
+  they are scored while the next bound, scaled by κ, can still beat the best score. κ is the
+  smallest ratio score/bound seen so far (``bound_scale`` fixes it instead; 1.0 is rigorous when
+  the scorer's cost is never below the surrogate). Out of time, the gap is reported.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, Literal
+
+from cellplan.retime.problem import CellProblem, RetimeResult, Status, ZoneConstraint
+from cellplan.sequencing.graph import find_deadlock, robot_graph
+from cellplan.sequencing.orders import ZoneOrder, all_orders, constraints_of, count_orders
+from cellplan.sequencing.result import Candidate, SearchResult
+from cellplan.zones import ZoneVisit
+
+Scorer = Callable[[CellProblem], RetimeResult]
+Strategy = Literal["auto", "exhaustive", "milp"]
+Progress = Callable[[str, int, int], None]
+REL_TOL = 1e-9
+
+
+def score_order(problem: CellProblem) -> RetimeResult:
+    """Worker: re-time ``problem`` with the NLP; never raises (a crash is SOLVER_FAILED)."""
+    from cellplan.retime import solve
+
+    try:
+        return solve(problem)
+    except Exception as e:  # a worker must report, not die
+        return RetimeResult(Status.SOLVER_FAILED, message=f"{type(e).__name__}: {e}")
+
+
+def score_surrogate(problem: CellProblem) -> RetimeResult:
+    """Worker: the exact convex surrogate of ``problem`` as a result (benchmarks and tests).
+
+    ``timings`` give every posture's time (linear in the index inside each surrogate piece).
+    """
+    from cellplan.sequencing.milp import exact_surrogate
+    from cellplan.sequencing.surrogate import posture_times
+
+    t0 = time.perf_counter()
+    out = exact_surrogate(problem)
+    if out is None:
+        return RetimeResult(Status.INFEASIBLE, message="surrogate infeasible",
+                            solve_s=time.perf_counter() - t0)
+    cost, pieces, durations = out
+    timings = {p.robot_id: posture_times(p, d) for p, d in zip(pieces, durations, strict=True)}
+    return RetimeResult(Status.OK, cost=cost, timings=timings, solve_s=time.perf_counter() - t0)
+
+
+def problem_for(base: CellProblem, order: ZoneOrder, visits: Sequence[ZoneVisit],
+                margin_s: float) -> CellProblem:
+    """``base`` with the zone constraints of ``order`` (its own constraints are kept)."""
+    extra = [
+        ZoneConstraint(c.first[0], c.first_leave_index, c.second[0], c.second_enter_index,
+                       margin_s)
+        for c in constraints_of(order, visits)
+    ]
+    return dataclasses.replace(base, constraints=[*base.constraints, *extra])
+
+
+class _Inline(cf.Executor):
+    """Runs each job at submit time, in this process (when no executor is given)."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> cf.Future[Any]:
+        fut: cf.Future[Any] = cf.Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except Exception as e:
+            fut.set_exception(e)
+        return fut
+
+
+def _candidate(order: ZoneOrder, result: RetimeResult, bound: float | None) -> Candidate:
+    ok = result.status is Status.OK and math.isfinite(result.cost)
+    return Candidate(order, result.status.value, result.cost if ok else None, bound,
+                     result.message, None, result)
+
+
+def _failed(order: ZoneOrder, err: BaseException, bound: float | None) -> Candidate:
+    return Candidate(order, Status.SOLVER_FAILED.value, None, bound,
+                     f"{type(err).__name__}: {err}", None, None)
+
+
+def search(
+    problem: CellProblem,
+    visits: Sequence[ZoneVisit],
+    *,
+    margin_s: float,
+    executor: cf.Executor | None = None,
+    scorer: Scorer = score_order,
+    strategy: Strategy = "auto",
+    max_exhaustive: int = 64,
+    time_limit_s: float | None = None,
+    bound_scale: float | None = None,
+    max_in_flight: int | None = None,
+    progress: Progress | None = None,
+) -> SearchResult:
+    """The best zone order for ``problem`` (a cell problem without zone constraints).
+
+    In: the shared visits (``zones.shared_visits``), the zone margin, where to score. ``auto``
+    searches exhaustively when there are at most ``max_exhaustive`` combinations.
+    Out: a ``SearchResult`` (best order and its result, every candidate). Never raises for a
+    candidate that fails; ``best`` is ``None`` when no order could be timed.
+    """
+    t0 = time.perf_counter()
+    n_orders = count_orders(visits)
+    if strategy == "auto":
+        strategy = "exhaustive" if n_orders <= max_exhaustive else "milp"
+    pool = executor if executor is not None else _Inline()
+    if max_in_flight is None:
+        max_in_flight = int(getattr(executor, "_max_workers", 1) or 1) if executor else 1
+    deadline = None if time_limit_s is None else t0 + time_limit_s
+    if strategy == "exhaustive":
+        res = _exhaustive(problem, visits, margin_s, pool, scorer, deadline, progress)
+    else:
+        res = _milp(problem, visits, margin_s, pool, scorer, deadline, bound_scale,
+                    max(1, max_in_flight), progress)
+    return dataclasses.replace(res, n_orders=n_orders, elapsed_s=time.perf_counter() - t0)
+
+
+def _exhaustive(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float,
+                pool: cf.Executor, scorer: Scorer, deadline: float | None,
+                progress: Progress | None) -> SearchResult:
+    base = robot_graph(visits)
+    cands: list[Candidate] = []
+    futures: dict[cf.Future[RetimeResult], ZoneOrder] = {}
+    for order in all_orders(visits):
+        dead = find_deadlock(visits, order, base)
+        if dead is not None:
+            cands.append(Candidate(order, dead.kind, None, None, dead.reason, dead.cycle, None))
+            continue
+        futures[pool.submit(scorer, problem_for(problem, order, visits, margin_s))] = order
+    total = len(futures)
+    timeout = None if deadline is None else max(deadline - time.perf_counter(), 0.0)
+    done = 0
+    try:
+        for fut in cf.as_completed(futures, timeout=timeout):
+            order = futures.pop(fut)
+            try:
+                cands.append(_candidate(order, fut.result(), None))
+            except Exception as e:
+                cands.append(_failed(order, e, None))
+            done += 1
+            if progress is not None:
+                progress("sequencing", done, total)
+    except TimeoutError:
+        pass
+    for fut, order in futures.items():
+        fut.cancel()
+        cands.append(Candidate(order, "not scored", None, None, "time limit reached", None, None))
+    scored = [c for c in cands if c.cost is not None]
+    best = min(scored, key=lambda c: c.cost or 0.0) if scored else None
+    unknown = any(c.status in ("not scored", "solver_failed", "timeout") for c in cands)
+    return SearchResult(
+        best=best, candidates=_sorted(cands), strategy="exhaustive", n_orders=0,
+        n_scored=len([c for c in cands if c.result is not None]),
+        n_pruned=len([c for c in cands if c.cycle is not None]),
+        lower_bound=None if unknown or best is None else best.cost,
+        proven=not unknown, gap=None if not unknown else math.inf, elapsed_s=0.0,
+    )
+
+
+def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, pool: cf.Executor,
+          scorer: Scorer, deadline: float | None, bound_scale: float | None, width: int,
+          progress: Progress | None) -> SearchResult:
+    from cellplan.sequencing.milp import OrderMilp
+
+    milp = OrderMilp(problem, visits, margin_s)
+    cands: list[Candidate] = []
+    in_flight: dict[cf.Future[RetimeResult], tuple[ZoneOrder, float]] = {}
+    ratios: list[float] = []
+    best: Candidate | None = None
+    pending: tuple[ZoneOrder, float] | None = None
+    timed_out = False
+
+    def kappa() -> float:
+        if bound_scale is not None:
+            return bound_scale
+        return min(ratios) if ratios else 1.0
+
+    def can_stop(bound: float) -> bool:
+        if best is None or best.cost is None or (not ratios and bound_scale is None):
+            return False
+        return kappa() * bound >= best.cost * (1 - REL_TOL)
+
+    while True:
+        while len(in_flight) < width:
+            if pending is None:
+                pending = milp.next()
+                if pending is None:
+                    break
+            if can_stop(pending[1]):
+                break
+            order, bound = pending
+            fut = pool.submit(scorer, problem_for(problem, order, visits, margin_s))
+            in_flight[fut] = (order, bound)
+            pending = None
+        if not in_flight:
+            break
+        timeout = None if deadline is None else deadline - time.perf_counter()
+        if timeout is not None and timeout <= 0:
+            timed_out = True
+            break
+        done, _ = cf.wait(in_flight, timeout=timeout, return_when=cf.FIRST_COMPLETED)
+        for fut in done:
+            order, bound = in_flight.pop(fut)
+            try:
+                cand = _candidate(order, fut.result(), bound)
+            except Exception as e:
+                cand = _failed(order, e, bound)
+            cands.append(cand)
+            if cand.cost is not None:
+                if bound > 0:
+                    ratios.append(cand.cost / bound)
+                if best is None or cand.cost < (best.cost or 0.0):
+                    best = cand
+            if progress is not None:
+                progress("sequencing", len(cands), len(cands) + len(in_flight) + 1)
+    for fut, (order, bound) in in_flight.items():
+        fut.cancel()
+        cands.append(Candidate(order, "not scored", None, bound, "time limit reached", None, None))
+    unknown = [c.lower_bound for c in cands
+               if c.status in ("not scored", "solver_failed", "timeout")
+               and c.lower_bound is not None]
+    rest: float | None = pending[1] if pending is not None else None
+    bounds = [b * kappa() for b in [*unknown, rest] if b is not None]
+    # Orders the MILP has not listed have bounds >= every listed one: min(bounds) covers them.
+    lower_rest = min(bounds) if bounds else (math.inf if milp.exhausted else -math.inf)
+    gap: float | None
+    if best is not None and best.cost is not None:
+        proven = lower_rest >= best.cost * (1 - 1e-6)
+        lower = min(lower_rest, best.cost)
+        gap = 0.0 if proven or best.cost <= 0 else (best.cost - lower) / best.cost
+    else:
+        proven = math.isinf(lower_rest) and lower_rest > 0
+        lower = lower_rest
+        gap = None if proven else math.inf
+    if pending is not None and not timed_out:
+        cands.append(Candidate(pending[0], "bounded", None, pending[1],
+                               "not scored: the bound of this and every later order cannot "
+                               "beat the best score", None, None))
+    return SearchResult(
+        best=best, candidates=_sorted(cands), strategy="milp", n_orders=0,
+        n_scored=len([c for c in cands if c.result is not None]), n_pruned=0,
+        lower_bound=None if math.isinf(lower) else lower, proven=proven, gap=gap,
+        elapsed_s=0.0, bound_scale=kappa(), milp_solves=milp.n_solves,
+    )
+
+
+def _sorted(cands: list[Candidate]) -> list[Candidate]:
+    return sorted(cands, key=lambda c: (c.cost is None, c.cost or 0.0, c.order.label))
+
+
+__all__ = ["problem_for", "score_order", "score_surrogate", "search"]
