@@ -50,7 +50,7 @@ async function problemOf(response) {
 export async function request(path, { method = "GET", body, headers = {}, raw = false } = {}) {
   let response;
   try {
-    response = await fetch(path.startsWith("/") ? path : `${API}/${path}`,
+    response = await fetch(/^(\/|https?:)/.test(path) ? path : `${API}/${path}`,
       { method, body, headers: authHeaders(headers) });
   } catch (err) {
     throw new ApiProblem({ title: "The server cannot be reached", detail: String(err) });

@@ -5,9 +5,9 @@ import { el, fmt, isNum, svg } from "./dom.js";
 
 const COLORS = ["#1b6ca8", "#d1495b", "#66a182", "#edae49", "#7b4b94", "#00798c", "#8d6a9f"];
 
-/** Visits of one robot as [{zone, enter_s, leave_s}], from a list or a zone -> visits map. */
-export function visitsOf(robot) {
-  const raw = robot?.zone_visits;
+/** Visits of one robot as [{zone, enter, leave}] (seconds), from a list or a zone -> visits map. */
+export function visitsOf(robot, key = "zone_visits") {
+  const raw = robot?.[key];
   const out = [];
   const add = (zone, v) => {
     const enter = v.enter_s ?? v.t_enter_s ?? v.enter;
@@ -23,15 +23,24 @@ export function visitsOf(robot) {
   return out;
 }
 
-/** The Gantt chart element for robots {id: robot}, over [0, cycle_time_s]. */
+/**
+ * The Gantt chart element for robots {id: robot}, over [0, cycle_time_s]: one lane per robot
+ * with the optimised visits, and a paler lane above it with the original visits when known.
+ */
 export function renderGantt(robots, cycleTimeS) {
-  const rows = Object.entries(robots).map(([id, robot]) => ({ id, visits: visitsOf(robot) }));
+  const rows = Object.entries(robots).flatMap(([id, robot]) => {
+    const original = visitsOf(robot, "zone_visits_original");
+    const optimized = { id, label: id, visits: visitsOf(robot), original: false };
+    return original.length
+      ? [{ id, label: `${id} original`, visits: original, original: true }, optimized]
+      : [optimized];
+  });
   const all = rows.flatMap((r) => r.visits);
   if (!all.length) return el("p", { class: "hint" }, "No robot visits a shared zone.");
   const zones = [...new Set(all.map((v) => v.zone))];
   const end = Math.max(isNum(cycleTimeS) ? cycleTimeS : 0, ...all.map((v) => v.leave)) || 1;
 
-  const labelW = 80;
+  const labelW = 120;
   const plotW = 640;
   const rowH = 28;
   const top = 10;
@@ -41,20 +50,21 @@ export function renderGantt(robots, cycleTimeS) {
     viewBox: `0 0 ${labelW + plotW + 20} ${height}`, role: "img", class: "gantt",
     "aria-labelledby": "gantt-title",
   }, svg("title", { id: "gantt-title" },
-    `Zone occupancy of ${rows.length} robots over ${fmt(end)} s`));
+    `Zone occupancy of ${Object.keys(robots).length} robots over ${fmt(end)} s`));
 
   rows.forEach((row, i) => {
     const y = top + i * rowH;
     chart.append(svg("text", { x: labelW - 8, y: y + rowH / 2 + 4, "text-anchor": "end",
-      class: "gantt-label" }, row.id));
+      class: row.original ? "gantt-label original" : "gantt-label" }, row.label));
     chart.append(svg("line", { x1: labelW, x2: labelW + plotW, y1: y + rowH / 2,
       y2: y + rowH / 2, class: "gantt-lane" }));
     for (const v of row.visits) {
       const color = COLORS[zones.indexOf(v.zone) % COLORS.length];
       const width = Math.max(2, x(v.leave) - x(v.enter));
       chart.append(svg("rect", { x: x(v.enter), y: y + 4, width, height: rowH - 8, rx: 3,
-        fill: color, class: "gantt-bar", "data-robot": row.id, "data-zone": v.zone },
-      svg("title", {}, `${row.id} in ${v.zone}: ${fmt(v.enter)}–${fmt(v.leave)} s`)));
+        fill: color, class: row.original ? "gantt-bar original" : "gantt-bar",
+        "data-robot": row.id, "data-zone": v.zone, "data-timing": row.original ? "original" : "optimized" },
+      svg("title", {}, `${row.label} in ${v.zone}: ${fmt(v.enter)}–${fmt(v.leave)} s`)));
       if (width > 40) {
         chart.append(svg("text", { x: x(v.enter) + 4, y: y + rowH / 2 + 4,
           class: "gantt-bar-label" }, v.zone));
@@ -77,11 +87,12 @@ export function renderGantt(robots, cycleTimeS) {
   const legend = el("ul", { class: "legend" }, zones.map((z, i) => el("li", {},
     el("span", { class: "swatch", style: `background:${COLORS[i % COLORS.length]}` }), z)));
   const table = el("table", { class: "visually-hidden" },
-    el("caption", {}, "Zone visits (optimised timing)"),
-    el("thead", {}, el("tr", {}, ["Robot", "Zone", "Enter (s)", "Leave (s)"].map(
+    el("caption", {}, "Zone visits"),
+    el("thead", {}, el("tr", {}, ["Robot", "Timing", "Zone", "Enter (s)", "Leave (s)"].map(
       (h) => el("th", { scope: "col" }, h)))),
     el("tbody", {}, rows.flatMap((row) => row.visits.map((v) => el("tr", {},
-      el("td", {}, row.id), el("td", {}, v.zone), el("td", {}, fmt(v.enter)),
+      el("td", {}, row.id), el("td", {}, row.original ? "original" : "optimised"),
+      el("td", {}, v.zone), el("td", {}, fmt(v.enter)),
       el("td", {}, fmt(v.leave)))))));
   return el("figure", { class: "gantt-figure" }, chart, legend, table);
 }

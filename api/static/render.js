@@ -2,7 +2,7 @@
 // chosen zone order, every order considered, savings per robot, the zone Gantt, the plots the
 // job wrote and the download links.
 
-import { blobUrl, fileUrl, getToken, zipUrl } from "./api.js";
+import { API, blobUrl, fileUrl, getToken, zipUrl } from "./api.js";
 import { el, fmt, isNum, pct, pick, savingPct } from "./dom.js";
 import { renderGantt } from "./gantt.js";
 
@@ -35,12 +35,15 @@ function renderChosen(report) {
   return entries.flatMap(([zone, ids]) => [el("dt", {}, zone), el("dd", {}, ids.join(" → "))]);
 }
 
+/** ok: scored; bad: the solver found no timing; pruned: not solved (deadlock, bound, time). */
 function statusClass(status) {
   const s = String(status || "").toLowerCase();
   if (s === "ok" || s === "optimal" || s === "succeeded") return "ok";
-  if (s.includes("prun") || s.includes("deadlock") || s.includes("skip")) return "pruned";
-  return "bad";
+  if (["infeasible", "solver_failed", "timeout", "failed"].includes(s)) return "bad";
+  return "pruned";
 }
+
+const orderOf = (order) => order.order ?? order.sequence;
 
 function renderOrders(report) {
   const orders = Array.isArray(report.orders) ? report.orders : [];
@@ -49,11 +52,11 @@ function renderOrders(report) {
   }
   return orders.map((order, i) => {
     const chosen = order.chosen === true || (order.chosen === undefined
-      && sameSequence(order.sequence, report.sequence) && statusClass(order.status) === "ok");
+      && sameSequence(orderOf(order), report.sequence) && statusClass(order.status) === "ok");
     const note = order.reason || order.message || order.why || "";
     return el("tr", { class: chosen ? "chosen" : undefined, "aria-current": chosen ? "true" : undefined },
       el("td", { class: "num" }, String(i + 1)),
-      el("td", {}, sequenceText(order.sequence) || "–"),
+      el("td", {}, sequenceText(orderOf(order)) || order.label || "–"),
       el("td", {}, el("span", { class: `status ${statusClass(order.status)}` },
         String(order.status ?? "–"))),
       el("td", { class: "num" }, fmt(order.cost)),
@@ -61,20 +64,29 @@ function renderOrders(report) {
   });
 }
 
-/** Predicted energy of a robot: the fields the report has, as short text. */
+const sum = (xs) => (Array.isArray(xs) ? xs.reduce((a, b) => a + (isNum(b) ? b : 0), 0) : null);
+
+/** One run's predicted energy in kJ, else its heat figure Σ∫I² (A²s), with the unit. */
+function energyFigure(run) {
+  if (isNum(run)) return [run, "kJ"];
+  if (!run || typeof run !== "object") return null;
+  const kj = pick(run, "energy_kJ", "energy_kj");
+  if (kj !== null) return [kj, "kJ"];
+  const j = pick(run, "energy_j", "original_j", "optimized_j");
+  if (j !== null) return [j, "J"];
+  const heat = sum(run.per_joint?.heat_A2s);
+  return heat === null ? null : [heat, "A²s (heat)"];
+}
+
+/** Predicted energy of a robot, original → optimised (saving), when the report has it. */
 function energyText(robot) {
   const e = robot.predicted_energy ?? robot.energy ?? robot.energy_prediction;
-  if (e === undefined || e === null) return null;
-  if (isNum(e)) return `${fmt(e)} J`;
-  if (typeof e !== "object") return String(e);
-  const original = pick(e, "original_j", "energy_original_j", "original");
-  const optimized = pick(e, "optimized_j", "energy_optimized_j", "optimized");
-  if (original !== null && optimized !== null) {
-    const saving = pick(e, "saving_pct") ?? savingPct(original, optimized);
-    return `${fmt(original)} → ${fmt(optimized)} J (${pct(saving)})`;
-  }
-  return Object.entries(e).filter(([, v]) => isNum(v) || typeof v === "string")
-    .map(([k, v]) => `${k.replaceAll("_", " ")}: ${isNum(v) ? fmt(v) : v}`).join(", ");
+  if (e === undefined || e === null || typeof e !== "object") return null;
+  const original = energyFigure(e.original ?? e.original_j);
+  const optimized = energyFigure(e.optimized ?? e.optimized_j);
+  if (!original || !optimized) return null;
+  const unit = original[1] === optimized[1] ? original[1] : "";
+  return `${fmt(original[0])} → ${fmt(optimized[0])} ${unit} (${pct(savingPct(original[0], optimized[0]))})`;
 }
 
 function renderSavings(report, table) {
@@ -86,12 +98,14 @@ function renderSavings(report, table) {
   if (hasEnergy) heads.push("Predicted energy");
   table.tHead.replaceChildren(el("tr", {}, heads.map((h) => el("th", { scope: "col" }, h))));
   table.tBodies[0].replaceChildren(...robots.map(([id, r], i) => {
-    const saving = savingPct(r.cost_original, r.cost_optimized);
+    const saving = pick(r, "cost_saving_pct") ?? savingPct(r.cost_original, r.cost_optimized);
+    const duration = isNum(r.original_duration_s) && Math.abs(r.original_duration_s - r.duration_s) > 1e-6
+      ? `${fmt(r.original_duration_s)} → ${fmt(r.duration_s)}` : fmt(r.duration_s);
     const vmax = Array.isArray(r.max_abs_velocity)
       ? r.max_abs_velocity.map((v) => fmt(v, 3)).join(", ") : fmt(r.max_abs_velocity);
     return el("tr", { "data-robot": id },
       el("th", { scope: "row" }, id),
-      el("td", { class: "num" }, fmt(r.duration_s)),
+      el("td", { class: "num" }, duration),
       el("td", { class: "num" }, fmt(r.cost_original)),
       el("td", { class: "num" }, fmt(r.cost_optimized)),
       el("td", { class: `num saving${saving !== null && saving < 0 ? " worse" : ""}` }, pct(saving)),
@@ -124,9 +138,16 @@ export function plotFiles(urls) {
   return [...urls].filter(([name]) => name.toLowerCase().endsWith(".png"));
 }
 
-const plotCaption = (name) => name.replace(/\.png$/i, "").replaceAll("_", " ")
-  .replace(/\bvelocity\b/, "velocity, original vs optimised")
-  .replace(/\bacceleration\b/, "acceleration, original vs optimised");
+/** "R1_motion.png" -> "R1: velocity and acceleration, original vs optimised". */
+function plotCaption(name) {
+  const base = name.replace(/\.png$/i, "");
+  const motion = /^(.*)_motion$/.exec(base);
+  if (motion) return `${motion[1]}: velocity and acceleration per joint, original vs optimised`;
+  if (/gantt/i.test(base)) return "Zone occupancy (Gantt), original vs optimised";
+  return base.replaceAll("_", " ")
+    .replace(/\bvelocity\b/, "velocity, original vs optimised")
+    .replace(/\bacceleration\b/, "acceleration, original vs optimised");
+}
 
 /** Images src by token-less URL, or by a fetched object URL when a token is set. */
 async function setSource(img, url) {
@@ -148,7 +169,7 @@ function renderPlots(plots, container) {
 
 /** A download link; with a token it fetches the file with the header and saves the blob. */
 function downloadLink(url, name, text) {
-  const link = el("a", { href: url, download: name }, text);
+  const link = el("a", { href: url, download: name ?? true }, text);
   link.addEventListener("click", async (event) => {
     if (!getToken() || link.dataset.blob) return;
     event.preventDefault();
@@ -159,14 +180,16 @@ function downloadLink(url, name, text) {
   return link;
 }
 
-function renderDownloads(jobId, report, urls) {
+function renderDownloads(jobId, report, job, urls) {
   const items = Object.entries(robotsOf(report)).map(([id, r]) => {
     const name = (typeof r.emi === "string" && r.emi ? r.emi : `${id}.emi`).split("/").pop();
     return el("li", {}, downloadLink(urls.get(name) ?? fileUrl(jobId, name), name,
       `${name} (robot ${id})`));
   });
-  items.push(el("li", {}, downloadLink(zipUrl(jobId), `${jobId}.zip`, "files.zip (all files)")));
-  items.push(el("li", {}, downloadLink(`/api/v1/jobs/${encodeURIComponent(jobId)}/report`,
+  const links = job?.links ?? {};
+  items.push(el("li", {}, downloadLink(links.files_zip ?? zipUrl(jobId), null,
+    "files.zip (all files)")));
+  items.push(el("li", {}, downloadLink(links.report ?? `${API}/jobs/${encodeURIComponent(jobId)}/report`,
     "report.json", "report.json")));
   return items;
 }
@@ -194,5 +217,5 @@ export function renderResult(root, jobId, report, job) {
   root.querySelector("#gantt").replaceChildren(renderGantt(robotsOf(report), report.cycle_time_s));
   const urls = fileUrls(jobId, report, job);
   renderPlots(plotFiles(urls), root.querySelector("#plots"));
-  root.querySelector("#downloads").replaceChildren(...renderDownloads(jobId, report, urls));
+  root.querySelector("#downloads").replaceChildren(...renderDownloads(jobId, report, job, urls));
 }

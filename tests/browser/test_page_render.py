@@ -115,10 +115,10 @@ def check_result_view(page: Any) -> None:
     savings = page.locator("#savings tbody tr[data-robot=R1]").inner_text()
     # 100 * (1 - 1120877 / 3120455) = 64.1 %; predicted energy 2210 -> 1702 J is 23.0 %.
     assert "64.1 %" in savings and "23.0 %" in savings
-    assert page.locator("#gantt rect.gantt-bar").count() == 4
+    assert page.locator("#gantt rect.gantt-bar").count() == 8  # original and optimised
     page.wait_for_function(
         "[...document.querySelectorAll('#plots img')].every(i => i.complete && i.naturalWidth > 0)")
-    assert page.locator("#plots img").count() == 5
+    assert page.locator("#plots img").count() == 3
     links = page.locator("#downloads a")
     assert [links.nth(i).get_attribute("download") for i in range(links.count())][:2] == [
         "R1.emi", "R2.emi"]
