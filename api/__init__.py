@@ -1,0 +1,1 @@
+"""The cellplan job service (FastAPI): see api/README.md."""

@@ -1,0 +1,84 @@
+"""The FastAPI application: ``create_app(settings)`` builds it, uvicorn serves it.
+
+Routes live under ``/api/v1`` (one router per resource), ``/healthz`` and ``/readyz`` at the top,
+the web page at ``/`` (``api/static/index.html``) with its assets under ``/static``. The job
+dispatcher (worker processes) starts and stops with the application's lifespan.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import APIRouter, Depends, FastAPI
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from api import problems
+from api.deps import require_token
+from api.limits import BodyLimit
+from api.routes import check, cycles, examples, health, jobs
+from api.settings import Settings
+from api.store import Store
+from api.workers import Dispatcher
+
+STATIC = Path(__file__).resolve().parent / "static"
+VERSION = "1.0.0"
+log = logging.getLogger("cellplan.api")
+
+
+def create_app(settings: Settings | None = None, *, run_workers: bool = True) -> FastAPI:
+    """The service on ``settings`` (default: from the environment). ``run_workers=False``
+    leaves jobs queued (for tests of the API alone)."""
+    settings = settings or Settings()
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    store = Store(settings.db_path)
+    dispatcher = Dispatcher(settings, store)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        if run_workers:
+            dispatcher.start()
+        try:
+            yield
+        finally:
+            dispatcher.stop()
+            store.close()
+
+    app = FastAPI(
+        title="cellplan",
+        version=VERSION,
+        summary="Energy-optimal re-timing of robot cells: submit jobs, follow them, download "
+                "the EMI files.",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.store = store
+    app.state.dispatcher = dispatcher
+    problems.install(app)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes)
+
+    v1 = APIRouter(prefix="/api/v1", dependencies=[Depends(require_token)],
+                   responses=problems.responses(401))
+    for module in (cycles, jobs, check, examples):
+        v1.include_router(module.router)
+    app.include_router(v1)
+    app.include_router(health.router)
+
+    @app.get("/", include_in_schema=False, response_model=None)
+    def index() -> FileResponse | JSONResponse:
+        page = STATIC / "index.html"
+        if not page.is_file():
+            return JSONResponse({"detail": "no web page installed; see /docs"}, status_code=404)
+        return FileResponse(page, media_type="text/html")
+
+    if STATIC.is_dir():
+        app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    return app
+
+
+def app_from_env() -> FastAPI:
+    """For ``uvicorn --factory api.app:app_from_env``."""
+    return create_app()

@@ -1,0 +1,33 @@
+"""``/healthz`` (the process answers) and ``/readyz`` (database and dispatcher work)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+from fastapi.responses import JSONResponse
+
+from api import schemas
+from api.deps import DispatcherDep, SettingsDep, StoreDep
+
+router = APIRouter(tags=["health"])
+
+
+@router.get("/healthz", response_model=schemas.Health, summary="The process is alive")
+def healthz() -> schemas.Health:
+    return schemas.Health(status="ok")
+
+
+@router.get("/readyz", response_model=schemas.Health,
+            responses={503: {"model": schemas.Health, "description": "Not ready"}},
+            summary="The database answers and the job dispatcher runs")
+def readyz(store: StoreDep, dispatcher: DispatcherDep, settings: SettingsDep) -> JSONResponse:
+    checks: dict[str, str] = {}
+    try:
+        store.ping()
+        checks["database"] = "ok"
+    except Exception as e:  # any failure here means "not ready", which is the answer
+        checks["database"] = f"failed: {type(e).__name__}"
+    checks["dispatcher"] = "ok" if dispatcher.alive else "not running"
+    checks["data_dir"] = "ok" if settings.data_dir.is_dir() else "missing"
+    ok = all(v == "ok" for v in checks.values())
+    body = schemas.Health(status="ok" if ok else "unavailable", checks=checks)
+    return JSONResponse(body.model_dump(), status_code=200 if ok else 503)

@@ -1,0 +1,141 @@
+"""One job attempt in its own process: ``python -m api.runner --data-dir D --job ID --attempt N``.
+
+Reads the staged cell, runs :func:`cellplan.plan.plan`, writes the outputs to
+``jobs/<id>/attempt-<n>/`` and then, in one fenced SQLite update, marks the job succeeded (or
+failed with the problem). The process dies with the web process that started it (Linux
+``PR_SET_PDEATHSIG``) and is killed as a process group on cancel or time limit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import sys
+import time
+import traceback
+from collections.abc import Sequence
+from concurrent.futures import Executor
+from pathlib import Path
+from typing import Any
+
+from api import inputs
+from api.store import Store
+from cellplan.errors import CellError
+
+PROGRESS_EVERY_S = 0.25
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Ask Linux to SIGKILL this process when its parent dies (a killed server leaves no
+    orphan solving a job the restarted server runs again)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def open_executor(spec: str, has_zones: bool, width: int) -> Executor | None:
+    """The executor that scores zone orders: ``spec`` as ``cellplan optimize --executor`` takes
+    it (``local``, ``local:N``, ``dask://HOST:PORT``); a local pool gets ``width`` processes.
+    A cell without zones has one solve and needs none."""
+    if not has_zones and spec.startswith("local"):
+        return None
+    from cellplan.executors import executor_from_spec
+
+    return executor_from_spec(spec, max_workers=width)
+
+
+class ProgressReporter:
+    """``plan``'s progress callback, writing at most every 0.25 s (and every phase change)."""
+
+    def __init__(self, store: Store, job_id: str, attempt: int) -> None:
+        self.store, self.job_id, self.attempt = store, job_id, attempt
+        self._last = (0.0, "")
+
+    def __call__(self, phase: str, done: int, total: int) -> None:
+        now = time.monotonic()
+        if phase == self._last[1] and done < total and now - self._last[0] < PROGRESS_EVERY_S:
+            return
+        self._last = (now, phase)
+        self.store.progress(self.job_id, self.attempt, phase, int(done), int(total))
+
+
+def summarize(report: dict[str, Any]) -> dict[str, Any]:
+    """The few figures the job status shows: the chosen sequence and per-robot costs."""
+    robots = {}
+    for rid, r in (report.get("robots") or {}).items():
+        before, after = r.get("cost_original"), r.get("cost_optimized")
+        saving = None
+        if isinstance(before, int | float) and isinstance(after, int | float) and before > 0:
+            saving = round(100.0 * (1.0 - after / before), 2)
+        robots[rid] = {"cost_original": before, "cost_optimized": after,
+                       "saving_pct": saving, "duration_s": r.get("duration_s")}
+    return {"cell": report.get("cell"), "cycle_time_s": report.get("cycle_time_s"),
+            "sequence": report.get("sequence"), "robots": robots}
+
+
+def run(data_dir: Path, job_id: str, attempt: int, executor: str, width: int = 1) -> int:
+    """Run one attempt; the job's row says how it ended (the exit code is 0 unless it crashed)."""
+    store = Store(data_dir / "cellplan.sqlite3")
+    job_dir = data_dir / "jobs" / job_id
+    input_dir = job_dir / "input"
+    out = job_dir / f"attempt-{attempt}"
+    shutil.rmtree(out, ignore_errors=True)
+    out.mkdir(parents=True)
+    report = ProgressReporter(store, job_id, attempt)
+    try:
+        from cellplan.outputs import write_outputs
+        from cellplan.plan import plan
+
+        report("loading", 0, 1)
+        loaded = inputs.staged_cell(input_dir)
+        ex = open_executor(executor, bool(loaded.cell.zones), width)
+        try:
+            result = plan(loaded, progress=report, executor=ex)
+        finally:
+            if ex is not None:
+                ex.shutdown(cancel_futures=True)
+        report("writing", 0, 1)
+        write_outputs(result, out)
+        summary = summarize(json.loads((out / "report.json").read_text(encoding="utf-8")))
+    except CellError as e:
+        shown = inputs.display_error(e, input_dir)
+        store.fail(job_id, attempt, {"title": "The cell cannot be planned", "detail": str(shown),
+                                     "errors": [shown.to_dict()]})
+        return 0
+    except Exception as e:
+        traceback.print_exc()
+        store.fail(job_id, attempt, {"title": "The job failed",
+                                     "detail": f"{type(e).__name__}: {e}"})
+        return 0
+    if not store.complete(job_id, attempt, out.name, summary):
+        print(f"job {job_id} attempt {attempt} no longer owns the job; result dropped")
+        return 0
+    for old in job_dir.glob("attempt-*"):  # earlier attempts' partial outputs
+        if old.is_dir() and old != out:
+            shutil.rmtree(old, ignore_errors=True)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m api.runner")
+    parser.add_argument("--data-dir", type=Path, required=True)
+    parser.add_argument("--job", required=True)
+    parser.add_argument("--attempt", type=int, required=True)
+    parser.add_argument("--executor", default="local")
+    parser.add_argument("--width", type=int, default=1, help="local pool size for zone orders")
+    parser.add_argument("--parent-pid", type=int, default=None)
+    args = parser.parse_args(argv)
+    if args.parent_pid is not None:
+        die_with_parent(args.parent_pid)
+    return run(args.data_dir, args.job, args.attempt, args.executor, max(1, args.width))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

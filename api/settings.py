@@ -1,0 +1,81 @@
+"""Service settings: environment variables ``CELLPLAN_*`` with defaults that need no set-up.
+
+The defaults are safe on a laptop (loopback, a per-user data directory). Anything that would be
+unsafe outside development is refused by :func:`check_bind`: listening beyond loopback without
+``CELLPLAN_API_TOKEN``.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+from pathlib import Path
+
+import platformdirs
+from pydantic import Field, SecretStr
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+REPO_EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "cells"
+
+
+def default_data_dir() -> Path:
+    return Path(platformdirs.user_data_dir("cellplan", appauthor=False))
+
+
+class Settings(BaseSettings):
+    """Everything the service can be configured with (env prefix ``CELLPLAN_``)."""
+
+    model_config = SettingsConfigDict(env_prefix="CELLPLAN_", extra="ignore")
+
+    api_token: SecretStr | None = Field(
+        default=None,
+        description="Bearer token every /api call must carry; required beyond loopback.",
+    )
+    data_dir: Path = Field(default_factory=default_data_dir, description="SQLite and uploads.")
+    examples_dir: Path = Field(default=REPO_EXAMPLES, description="Cells of /api/v1/examples.")
+    max_upload_bytes: int = Field(default=50 * 1024 * 1024, gt=0, description="Largest body.")
+    max_robots_per_cell: int = Field(default=8, gt=0)
+    max_samples_per_cycle: int = Field(default=250_000, gt=0, description="50 min at 12 ms.")
+    max_files_per_job: int = Field(default=32, gt=0)
+    max_queue_length: int = Field(default=100, gt=0, description="Queued jobs before 503.")
+    job_time_limit_s: float = Field(default=900.0, gt=0, description="Then a job is killed.")
+    max_attempts: int = Field(default=3, gt=0, description="Starts of a job whose worker died.")
+    workers: int = Field(default=2, gt=0, description="Jobs solved at once (a process each).")
+    executor: str = Field(
+        default="local",
+        description="Where zone orders are scored: 'local', 'local:N', 'dask://HOST:PORT'.",
+    )
+    events_max_s: float = Field(default=300.0, gt=0, description="An SSE stream ends after.")
+    poll_interval_s: float = Field(default=0.2, gt=0, description="Dispatcher poll period.")
+
+    @property
+    def db_path(self) -> Path:
+        return self.data_dir / "cellplan.sqlite3"
+
+    @property
+    def token(self) -> str | None:
+        if self.api_token is None or not self.api_token.get_secret_value():
+            return None
+        return self.api_token.get_secret_value()
+
+
+def is_loopback(host: str) -> bool:
+    """True for ``localhost`` and loopback addresses (``127.0.0.0/8``, ``::1``)."""
+    if host.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+class UnsafeBindError(ValueError):
+    """Listening beyond loopback without a token."""
+
+
+def check_bind(host: str, settings: Settings) -> None:
+    """Refuse to listen on ``host`` beyond loopback unless a token is configured."""
+    if not is_loopback(host) and settings.token is None:
+        raise UnsafeBindError(
+            f"refusing to listen on {host} without a token: set CELLPLAN_API_TOKEN "
+            "(every API call then needs 'Authorization: Bearer <token>'), or use --host 127.0.0.1"
+        )
