@@ -1,0 +1,160 @@
+"""The zone part of ``plan()``: visits, dwell roles, the order search, and the output check.
+
+``plan_zones`` turns loaded cycles into the cell problem with the best order's constraints;
+``attach_zone_visits`` recomputes zone occupancy from the 12 ms records and refuses a plan in
+which two robots share a zone closer than the margin.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal
+
+from cellplan import model, sources, zones
+from cellplan.errors import InfeasibleError
+from cellplan.retime.problem import CellProblem, RetimeResult, RobotProblem, Status
+from cellplan.sequencing.orders import original_order
+from cellplan.sequencing.result import SearchResult
+from cellplan.sequencing.search import problem_for, score_order, search
+from cellplan.zones import ZoneVisit
+
+if TYPE_CHECKING:
+    from cellplan.plan import Plan
+
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True)
+class ZonePlan:
+    """The outcome of ``plan_zones``: the problem solved (with the best order's constraints),
+    its result, the search, the visits, and the report fields (sequence, orders, search,
+    mode_costs)."""
+
+    problem: CellProblem
+    result: RetimeResult
+    search: SearchResult
+    visits: dict[str, list[ZoneVisit]]
+    report: dict[str, Any]
+
+
+def check_zones(loaded: model.LoadedCell, n_joints: dict[str, int]) -> None:
+    """``CellError`` (file, line) for a zone naming a robot or joint that does not exist."""
+    for i, zone in enumerate(loaded.cell.zones):
+        for rid in (zone.robots or {}):
+            if rid not in n_joints:
+                raise loaded.error(f"zone {zone.name}: no robot '{rid}' in this cell",
+                                   ("zones", i, "robots", rid))
+        for rid, n in n_joints.items():
+            box = zone.box_for(rid)
+            loc: tuple[str | int, ...] = (
+                ("zones", i, "robots", rid) if zone.robots and rid in zone.robots
+                else ("zones", i, "box"))
+            for joint, (lo, hi) in (box or {}).items():
+                if not 1 <= joint <= n:
+                    raise loaded.error(f"zone {zone.name}: joint {joint} does not exist "
+                                       f"(robot {rid} has joints 1..{n})", loc)
+                if lo > hi:
+                    raise loaded.error(f"zone {zone.name}: joint {joint} has min {lo} > max {hi}",
+                                       loc, hint="write [min, max]")
+
+
+def cycle_visits(cycles: Sequence[sources.RobotCycle],
+                 cell_zones: Sequence[model.Zone]) -> dict[str, list[ZoneVisit]]:
+    """Every robot's visits to the cell's zones, read from its recorded cycle."""
+    return {
+        c.robot_id: zones.robot_visits(c.robot_id, c.trajectory.times_s,
+                                       c.trajectory.positions_deg, cell_zones)
+        for c in cycles
+    }
+
+
+def plan_zones(
+    loaded: model.LoadedCell,
+    cycles: Sequence[sources.RobotCycle],
+    problems: Sequence[RobotProblem],
+    cycle_time_s: float,
+    *,
+    executor: Executor | None = None,
+    progress: Progress | None = None,
+) -> ZonePlan:
+    """Classify dwells, search the zone orders, and return the best order's problem and result.
+
+    Raises ``InfeasibleError`` when no order can be timed (each candidate's reason is in the
+    message), ``CellError`` for zones that name unknown robots or joints.
+    """
+    opts = loaded.cell.options
+    check_zones(loaded, {p.robot_id: p.positions_deg.shape[1] for p in problems})
+    visits = cycle_visits(cycles, loaded.cell.zones)
+    robots = [
+        dataclasses.replace(p, operations=zones.classify_dwells(p.operations, visits[p.robot_id]))
+        for p in problems
+    ]
+    base = CellProblem(robots, cycle_time_s, [], opts.mode, opts.solver_time_limit_s)
+    shared = zones.shared_visits([v for vs in visits.values() for v in vs])
+    found = search(base, shared, margin_s=opts.zone_margin_s, executor=executor,
+                   max_exhaustive=opts.max_exhaustive_orders, progress=progress)
+    orders = [c.to_dict() for c in found.candidates]
+    if found.best is None or found.best.result is None:
+        reasons = "; ".join(f"[{c.order.label}] {c.status}: {c.reason}" for c in found.candidates)
+        raise InfeasibleError(
+            f"no zone order can be timed within the cycle time: {reasons}",
+            field="cycle_time_s",
+            hint="raise cycle_time_s or change the zones",
+        )
+    problem = problem_for(base, found.best.order, shared, opts.zone_margin_s)
+    mode_costs = _mode_costs(base, found, shared, opts.zone_margin_s, executor)
+    report: dict[str, Any] = {
+        "sequence": found.sequence(),
+        "orders": orders,
+        "search": {
+            **found.to_dict(),
+            "original_order": original_order(shared).to_dict(),
+            "zone_margin_s": opts.zone_margin_s,
+        },
+        "mode_costs": mode_costs,
+    }
+    return ZonePlan(problem, found.best.result, found, visits, report)
+
+
+def _mode_costs(base: CellProblem, found: SearchResult, shared: Sequence[ZoneVisit],
+                margin_s: float, executor: Executor | None) -> dict[str, Any]:
+    """Cost of the best order in both modes; the other mode is solved once more (sequential
+    mode keeps the recorded waits, so it is scored with the recorded order)."""
+    assert found.best is not None
+    out: dict[str, Any] = {base.mode: found.best.cost}
+    other: Literal["full", "sequential"] = "sequential" if base.mode == "full" else "full"
+    order = original_order(shared) if other == "sequential" else found.best.order
+    problem = problem_for(dataclasses.replace(base, mode=other), order, shared, margin_s)
+    result = (executor.submit(score_order, problem).result() if executor is not None
+              else score_order(problem))
+    out[other] = result.cost if result.status is Status.OK else None
+    if result.status is not Status.OK:
+        out[f"{other}_message"] = result.message
+    out[f"{other}_order"] = order.to_dict()
+    return out
+
+
+def attach_zone_visits(plan: Plan) -> None:
+    """Fill each robot's ``zone_visits`` (optimised) and ``zone_visits_original`` from its
+    records, and raise ``InfeasibleError`` when the optimised records put two robots in one zone
+    closer than the margin: such a plan must never be written."""
+    cell = plan.loaded.cell
+    optimized = {r.robot_id: r.optimized_deg for r in plan.robots}
+    original = {r.robot_id: r.original_deg for r in plan.robots}
+    after = zones.occupancy(optimized, cell.zones)
+    before = zones.occupancy(original, cell.zones)
+    for r in plan.robots:
+        r.zone_visits = [v.to_dict() for v in after[r.robot_id]]
+        r.zone_visits_original = [v.to_dict() for v in before[r.robot_id]]
+    problems = zones.check_occupancy(optimized, cell.zones, cell.options.zone_margin_s)
+    if problems:
+        raise InfeasibleError(
+            "the re-timed records break zone safety: " + "; ".join(str(p) for p in problems),
+            hint="this is a bug in cellplan; the plan was not written",
+        )
+
+
+__all__ = ["ZonePlan", "attach_zone_visits", "check_zones", "cycle_visits", "plan_zones"]
