@@ -2,8 +2,8 @@
 
 Per motion, the path is a cubic spline ``Q(c)`` through every recorded posture over the path's
 arc length ``c`` (cumulative joint-space distance), so it passes through each original posture.
-The timing is a cubic spline ``c = S(t)`` through the solver's knots ``(t_k, c_k)`` with zero
-speed at both ends; the NLP models constant speed along the chord between knots, which is what
+The timing is a spline ``c = S(t)`` through the solver's knots ``(t_k, c_k)`` with zero
+speed and acceleration at both ends; the NLP models constant speed along the chord between knots, which is what
 arc length makes consistent. The output is ``Q(S(t))`` on the 12 ms grid; dwells hold their
 posture. Limits and path deviation are checked on the result by the caller.
 """
@@ -11,7 +11,9 @@ posture. Limits and path deviation are checked on the result by the caller.
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from typing import Any
+
+from scipy.interpolate import CubicSpline, make_interp_spline
 
 from cellplan.trajectory import H_S, Array
 
@@ -46,10 +48,23 @@ def resample_timing(
             continue
         arc, path = _arc_length_path(q[start : stop + 1])
         c_knots = arc[ks - start]
-        timing = CubicSpline(ts, c_knots, bc_type=((1, 0.0), (1, 0.0)))
+        timing = _timing_spline(ts, c_knots)
         c = np.maximum.accumulate(np.clip(timing(grid[inside]), 0.0, c_knots[-1]))
         out[inside] = path(c)
     return out
+
+
+def _timing_spline(ts: Array, c: Array) -> Any:
+    """Arc length over time through the knots, starting and ending at rest.
+
+    A quintic spline with zero speed *and* zero acceleration at both ends, so the motion leaves
+    and reaches rest without a jump in acceleration (which would be a jerk spike on the 12 ms
+    records); a cubic with zero end speed where there are too few knots for the quintic.
+    """
+    if len(ts) >= 6:
+        bc = ([(1, 0.0), (2, 0.0)], [(1, 0.0), (2, 0.0)])
+        return make_interp_spline(ts, c, k=5, bc_type=bc)
+    return CubicSpline(ts, c, bc_type=((1, 0.0), (1, 0.0)))
 
 
 def _arc_length_path(q: Array) -> tuple[Array, CubicSpline]:

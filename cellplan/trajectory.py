@@ -5,6 +5,7 @@ Angles are in degrees and times in seconds throughout; ``h`` is the controller's
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -151,10 +152,45 @@ def split_segments(
         j = i
         while j < n - 1 and still[j] == still[i]:
             j += 1
-        kind: Literal["motion", "dwell"] = "dwell" if still[i] else "motion"
-        segments.append(Segment(kind, i, j, float(t[j] - t[i])))
+        if still[i]:
+            segments.append(Segment("dwell", i, j, float(t[j] - t[i])))
+        else:
+            cuts = [i, *_stop_points(q, i, j, STOP_STEP_DEG), j]
+            for a, b in itertools.pairwise(cuts):
+                segments.append(Segment("motion", a, b, float(t[b] - t[a])))
         i = j
     return segments
+
+
+STOP_STEP_DEG = 0.01
+"""A motion whose steps all fall below this (≈ 0.8 °/s) for a moment stops there (a PTP exact
+stop between two moves): it is cut in two rest-to-rest motions at the slowest record, so the path's
+corner is a solver knot where the re-timed motion also comes to rest."""
+
+
+def _stop_points(q: Array, start: int, stop: int, step_tol: float) -> list[int]:
+    """Records strictly inside a motion where it (nearly) comes to rest between faster steps."""
+    steps = np.abs(np.diff(q[start : stop + 1], axis=0)).max(axis=1)
+    slow = steps <= step_tol
+    points: list[int] = []
+    k = 0
+    m = len(steps)
+    while k < m:
+        if not slow[k]:
+            k += 1
+            continue
+        e = k
+        while e < m and slow[e]:
+            e += 1
+        # A slow run between faster steps that are themselves slowing down: a stop. Next to
+        # fast steps, a still step is a duplicated record, not a stop.
+        if 0 < k and e < m and max(steps[k - 1], steps[e]) <= 5 * step_tol:
+            # record r sits between steps r-1 and r; pick the slowest one in the run
+            cand = range(k, e + 1) if e + 1 <= m else range(k, e)
+            speed = [steps[r - 1] + (steps[r] if r < m else 0.0) for r in cand]
+            points.append(start + cand[int(np.argmin(speed))])
+        k = e
+    return points
 
 
 @dataclass(frozen=True)

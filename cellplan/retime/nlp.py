@@ -117,7 +117,9 @@ def solve_nlp(problem: CellProblem) -> RetimeResult:
                 acc = (vp[1:, :] - vp[:-1, :]) / ca.repmat(width, 1, v.shape[1])
                 cost_terms.append(ca.sum1(ca.sum2(acc**2 * ca.repmat(w, acc.shape[0], 1)) * width))
                 accp = ca.vertcat(zero, acc, zero)
-                jw = ca.vertcat(dt[0] / 2, dt, dt[-1] / 2)
+                # From rest, a jerk-limited start covers d in dt with d = k·dt³/6, i.e. jerk
+                # 6·d/dt³ = acc_0 · 3/dt: the first and last jerk use dt/3.
+                jw = ca.vertcat(dt[0] / 3, dt, dt[-1] / 3)
                 jerk = (accp[1:, :] - accp[:-1, :]) / ca.repmat(jw, 1, v.shape[1])
                 g.append(ca.vec(acc / ca.repmat(ca.DM(b_lim.reshape(1, -1)), acc.shape[0], 1)))
                 g.append(ca.vec(jerk / ca.repmat(ca.DM(k_lim.reshape(1, -1)), jerk.shape[0], 1)))
