@@ -1,0 +1,198 @@
+"""``cellplan check``: every problem of a cell file, each at the file and line at fault.
+
+Two entry points run the same checks:
+
+- ``check_files(paths)`` for files on disk (the CLI, pre-commit, CI). Data files are read
+  relative to each cell file, as ``cellplan optimize`` reads them.
+- ``check_text(text, label, files)`` for a cell that is not on disk, e.g. an upload to the
+  service's ``POST /api/v1/check``. ``files`` is either
+
+  * a mapping of data file names (relative POSIX paths, as the cell file refers to them, e.g.
+    ``"data/R1.emi"``) to their bytes: they are written into a fresh temporary directory (under
+    ``workdir`` when given, so a service can keep it in a directory it owns), the cell is checked
+    there and the directory is removed. The cell may only refer to uploaded files: any other
+    path, absolute or with ``..``, is a ``data`` problem, and nothing else on the filesystem is
+    read. ``None`` means no data files (an inline cell, or every reference is reported missing).
+  * a directory (``str`` / ``Path``) that relative paths are resolved against, like the directory
+    of a cell file on disk.
+
+  Problems name the cell by ``label`` and data files by their uploaded names, never by the
+  temporary directory.
+
+Checks run in stages; a stage runs only when the one before found no error that makes it
+meaningless: the YAML and schema (``model.validation_errors``), the model (``static``), the
+data of each robot (``cycles``), the shared zones (``zone_checks``) and the cycle time.
+Neither function raises on bad input: every finding is a ``Problem``; only bugs raise.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path, PurePosixPath
+
+from cellplan import model
+from cellplan.checks.problem import Problem, Severity, at, sort_key
+from cellplan.errors import CellError
+
+__all__ = ["Problem", "Severity", "check_files", "check_text", "error_count"]
+
+CELL_SUFFIXES = (".yaml", ".yml", ".json")
+
+
+def check_files(paths: Iterable[str | Path]) -> list[Problem]:
+    """Problems of every cell file in ``paths`` (a directory: its ``*.yaml|yml|json`` files).
+
+    Data file paths in problems are made relative to the working directory when they are under
+    it, so that CI annotations point at files of the repository.
+    """
+    out: list[Problem] = []
+    for path in _expand(paths):
+        label = str(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            out.append(Problem(label, None, "error", "file", "cell file not found"))
+            continue
+        except (UnicodeDecodeError, IsADirectoryError, PermissionError) as e:
+            out.append(Problem(label, None, "error", "file", f"cannot read the cell file: {e}"))
+            continue
+        out.extend(_relative(p) for p in _check(text, label, path, None))
+    return out
+
+
+def check_text(
+    text: str,
+    label: str = "<cell>",
+    files: Mapping[str, bytes] | str | Path | None = None,
+    *,
+    workdir: str | Path | None = None,
+) -> list[Problem]:
+    """Problems of cell ``text`` named ``label``; see the module docstring for ``files``."""
+    if isinstance(files, str | Path):
+        base = Path(files)
+        return _check(text, label, base / PurePosixPath(label).name, None)
+    uploads = dict(files or {})
+    problems: list[Problem] = []
+    names: set[str] = set()
+    for name in uploads:
+        clean = _clean_name(name)
+        if clean is None:
+            problems.append(Problem(name, None, "error", "upload",
+                                    "an uploaded file name must be a relative path without '..'"))
+        else:
+            names.add(clean)
+    with tempfile.TemporaryDirectory(prefix="cellplan-check-", dir=workdir) as tmp:
+        root = Path(tmp)
+        for name, data in uploads.items():
+            clean = _clean_name(name)
+            if clean is not None:
+                target = root / clean
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(data)
+        cell_path = root / f"cell-{PurePosixPath(label).name or 'cell'}"
+        found = _check(text, label, cell_path, names)
+        problems.extend(_untemp(p, root) for p in found)
+    return problems
+
+
+def error_count(problems: Iterable[Problem]) -> int:
+    return sum(1 for p in problems if p.severity == "error")
+
+
+# --- the stages ------------------------------------------------------------------------------
+
+
+def _check(text: str, label: str, path: Path, allowed: set[str] | None) -> list[Problem]:
+    """``allowed``: the only data file names the cell may use (None: anything on disk)."""
+    from cellplan.checks import cycles, static, zone_checks
+
+    schema = model.validation_errors(text, label, path)
+    if schema:
+        return [_schema_problem(e) for e in schema]
+    loaded = model.parse_cell(text, label, path)
+    found = static.check_static(loaded)
+    problems, blocked = found.problems, found.blocked
+    if allowed is not None:
+        refs, bad = _confine(loaded, allowed)
+        problems += refs
+        blocked |= bad
+    data, robots = cycles.check_cycles(loaded, blocked, found.flawed)
+    problems += data
+    visits = zone_checks.zone_visits(loaded, robots)
+    if not any(p.severity == "error" for p in problems):
+        problems += zone_checks.check_zones(loaded, robots, visits)
+        problems += cycles.check_cycle_time(loaded, robots, visits)
+    return sorted(problems, key=sort_key)
+
+
+def _schema_problem(e: CellError) -> Problem:
+    code = "schema"
+    if e.message.startswith("not valid YAML") or e.message.startswith("key '"):
+        code = "yaml"
+    elif e.message.startswith("duplicate"):
+        code = "duplicate-id"
+    return Problem.from_error(e, code)
+
+
+def _confine(loaded: model.LoadedCell, allowed: set[str]) -> tuple[list[Problem], set[int]]:
+    """Data references that are not among the uploaded files (checked before any is opened)."""
+    from cellplan.checks.static import sources_of
+
+    problems: list[Problem] = []
+    bad: set[int] = set()
+    for i, robot in enumerate(loaded.cell.robots):
+        refs = [((*loc, kind), getattr(src, kind)) for loc, src in sources_of(robot, ("robots", i))
+                for kind in ("emi", "log", "trace") if hasattr(src, kind)]
+        if robot.energy_model is not None:
+            refs.append((("robots", i, "energy_model"), robot.energy_model))
+        for loc, ref in refs:
+            if _clean_name(ref) not in allowed:
+                problems.append(at(loaded, loc, "data", f"data file '{ref}' was not uploaded",
+                                   hint=f"uploaded: {', '.join(sorted(allowed)) or 'none'}"))
+                bad.add(i)
+    return problems, bad
+
+
+def _clean_name(name: str) -> str | None:
+    p = PurePosixPath(name.replace("\\", "/"))
+    parts = [x for x in p.parts if x not in ("", ".")]
+    if p.is_absolute() or not parts or ".." in parts or ":" in parts[0]:
+        return None
+    return "/".join(parts)
+
+
+def _untemp(p: Problem, root: Path) -> Problem:
+    prefixes = [str(root.resolve()) + "/", str(root) + "/"]
+
+    def strip(s: str | None) -> str | None:
+        if s is None:
+            return None
+        for prefix in prefixes:
+            s = s.replace(prefix, "")
+        return s
+
+    return Problem(strip(p.file) or p.file, p.line, p.severity, p.code, strip(p.message) or "",
+                   p.field, strip(p.hint))
+
+
+def _relative(p: Problem) -> Problem:
+    path = Path(p.file)
+    if not path.is_absolute():
+        return p
+    try:
+        rel = path.relative_to(Path.cwd().resolve())
+    except ValueError:
+        return p
+    return Problem(str(rel), p.line, p.severity, p.code, p.message, p.field, p.hint)
+
+
+def _expand(paths: Iterable[str | Path]) -> list[Path]:
+    out: list[Path] = []
+    for raw in paths:
+        path = Path(raw)
+        if path.is_dir():
+            out.extend(sorted(p for p in path.iterdir() if p.suffix in CELL_SUFFIXES))
+        else:
+            out.append(path)
+    return out

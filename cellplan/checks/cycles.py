@@ -1,0 +1,268 @@
+"""Checks of each robot's recorded cycle: data files, joint ranges, limits, the cycle time.
+
+``load_cycle`` reads the data files and names their file and line on a problem. On the loaded
+cycle we check what the optimiser would otherwise find out late: postures outside the joint
+ranges, an original cycle that already breaks the limits (no re-timing can repair that), and a
+cell cycle time shorter than a lower bound of the time the path needs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from cellplan import model, sources
+from cellplan.checks.problem import Loc, Problem, at
+from cellplan.checks.static import sources_of
+from cellplan.errors import CellError, FormatError
+from cellplan.io import emi
+from cellplan.trajectory import H_S, Array, check_limits
+from cellplan.zones import ZoneVisit, classify_dwells
+
+REVERSAL_TOL_DEG = 0.01
+"""Direction changes of a joint smaller than this are recording noise, not a stop."""
+
+_UNITS = {"velocity": "°/s", "acceleration": "°/s²", "jerk": "°/s³"}
+
+
+@dataclass(frozen=True)
+class LoadedRobot:
+    index: int
+    cycle: sources.RobotCycle
+    specs: list[model.JointSpec]
+
+
+def check_cycles(
+    loaded: model.LoadedCell, blocked: set[int], flawed: set[int]
+) -> tuple[list[Problem], list[LoadedRobot]]:
+    """Problems of every robot's data, and the cycles that loaded (for the zone checks).
+
+    Robots in ``blocked`` are skipped; of those in ``flawed`` (errors in the cell file) only the
+    data files are checked: their ranges and limits are known to be wrong already.
+    """
+    problems: list[Problem] = []
+    robots: list[LoadedRobot] = []
+    for i, robot in enumerate(loaded.cell.robots):
+        problems.extend(_energy_model(loaded, i, robot))
+        if i in blocked:
+            continue
+        try:
+            cycle = sources.load_cycle(loaded, i)
+        except CellError as e:
+            p = Problem.from_error(e, "data")
+            if isinstance(e, FormatError) and e.file != loaded.label:
+                p = Problem(p.file, p.line, p.severity, p.code, p.message, p.field,
+                            p.hint or f"data of robot '{robot.id}'")
+            problems.append(p)
+            continue
+        problems.extend(_crc(loaded, i, robot))
+        lr = LoadedRobot(i, cycle, model.joint_specs(robot))
+        robots.append(lr)
+        problems.extend(_motion(loaded, lr))
+        if i in flawed:
+            continue
+        problems.extend(_ranges(loaded, lr))
+        problems.extend(_limits(loaded, lr))
+    return problems, robots
+
+
+def source_loc(loaded: model.LoadedCell, lr: LoadedRobot, record: int) -> Loc:
+    """The cell-file location of the source a record of the cycle came from."""
+    robot = loaded.cell.robots[lr.index]
+    loc: Loc = ("robots", lr.index)
+    if robot.source is not None:
+        if isinstance(robot.source, model.SamplesSource):
+            return (*loc, "source", "samples", min(record, len(robot.source.samples) - 1))
+        return (*loc, "source")
+    motions = [k for k, op in enumerate(robot.operations or [])
+               if isinstance(op, model.MotionOperation)]
+    ops = lr.cycle.operations
+    for k, op in enumerate(ops):
+        if op.start <= record <= op.stop or k == len(ops) - 1:
+            before = sum(1 for o in ops[: k + 1] if o.kind == "motion")
+            if op.kind == "motion" and before:
+                return (*loc, "operations", motions[before - 1], "source")
+            return (*loc, "operations", k)
+    return (*loc, "operations")
+
+
+def _time(record: int) -> str:
+    return f"record {record} (t = {record * H_S:.3f} s)"
+
+
+def _energy_model(loaded: model.LoadedCell, i: int, robot: model.Robot) -> Iterator[Problem]:
+    if robot.energy_model is None:
+        return
+    loc: Loc = ("robots", i, "energy_model")
+    path = loaded.resolve(robot.energy_model)
+    if not path.is_file():
+        yield at(loaded, loc, "data", f"energy model file '{robot.energy_model}' not found")
+        return
+    try:
+        json.loads(path.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as e:
+        yield at(loaded, loc, "data",
+                 f"energy model file '{robot.energy_model}' is not JSON: {e}")
+
+
+def _crc(loaded: model.LoadedCell, i: int, robot: model.Robot) -> Iterator[Problem]:
+    """A stale CRC is common in lab files: the controller may refuse them, so warn."""
+    for loc, src in sources_of(robot, ("robots", i)):
+        if not isinstance(src, model.EmiSource):
+            continue
+        path = loaded.resolve(src.emi)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                crc_ok = emi.read(path).crc_ok
+            except CellError:
+                continue  # load_cycle reported it
+        if crc_ok:
+            continue
+        line = next((n for n, text in enumerate(path.read_text(encoding="ascii").splitlines(), 1)
+                     if text.strip().upper().startswith("CRC")), None)
+        yield Problem(str(path), line, "warning", "data-crc",
+                      "CRC does not match the records: a controller may refuse this file",
+                      hint=f"used by {loaded.label} {'.'.join(map(str, loc))}; "
+                      "cellplan writes correct CRCs in its output")
+
+
+def _motion(loaded: model.LoadedCell, lr: LoadedRobot) -> Iterator[Problem]:
+    if not any(op.kind == "motion" for op in lr.cycle.operations):
+        yield at(loaded, ("robots", lr.index), "no-motion",
+                 f"robot '{lr.cycle.robot_id}' never moves: there is nothing to re-time",
+                 severity="warning")
+
+
+def _ranges(loaded: model.LoadedCell, lr: LoadedRobot) -> Iterator[Problem]:
+    q = lr.cycle.trajectory.positions_deg
+    for j, s in enumerate(lr.specs):
+        outside = np.flatnonzero((q[:, j] < s.min_deg - 1e-9) | (q[:, j] > s.max_deg + 1e-9))
+        if len(outside):
+            k = int(outside[0])
+            yield at(loaded, source_loc(loaded, lr, k), "posture-range",
+                     f"robot '{lr.cycle.robot_id}' joint {j + 1} is at {q[k, j]:.3f}° at "
+                     f"{_time(k)}, outside its range {s.min_deg:g}..{s.max_deg:g}°",
+                     hint=f"{len(outside)} records outside")
+
+
+def _limits(loaded: model.LoadedCell, lr: LoadedRobot) -> Iterator[Problem]:
+    """One problem per robot: the worst violation in words, the others listed in the hint."""
+    q = lr.cycle.trajectory.positions_deg
+    found = check_limits(q, model.limits_of(lr.specs))
+    if not found:
+        return
+    found.sort(key=lambda v: -abs(v.value) / v.limit)
+    v = found[0]
+    # Derivatives are padded with 3 records of rest in front: shift back to record numbers.
+    shift = {"velocity": 1, "acceleration": 1, "jerk": 2}[v.quantity] - 3
+    record = min(max(v.record + shift, 0), len(q) - 1)
+    unit = _UNITS[v.quantity]
+    others = ", ".join(f"joint {o.joint + 1} {o.quantity}" for o in found[1:])
+    yield at(loaded, source_loc(loaded, lr, record), "limit-original",
+             f"the original cycle of robot '{lr.cycle.robot_id}' already breaks the joint "
+             f"{v.joint + 1} {v.quantity} limit: {abs(v.value):.1f} {unit} > {v.limit:.1f} {unit} "
+             f"near {_time(record)}" + (f"; also {others}" if others else ""),
+             hint="no re-timing can repair that: raise the limit in 'joints' if it is too "
+             "tight, or fix the recording")
+
+
+# --- a lower bound of the cycle time ---------------------------------------------------------
+
+
+def min_rest_to_rest_s(distance_deg: float, velocity: float, acceleration: float) -> float:
+    """Shortest time to travel ``distance_deg`` from rest to rest with |v|, |a| bounded."""
+    d = abs(distance_deg)
+    if d <= velocity**2 / acceleration:
+        return 2.0 * math.sqrt(d / acceleration)
+    return d / velocity + velocity / acceleration
+
+
+def _strokes(x: Array, tol: float = REVERSAL_TOL_DEG) -> list[float]:
+    """Lengths of the monotone strokes of one joint (reversals smaller than ``tol`` ignored).
+
+    At each reversal the joint's velocity is zero, so every stroke is a rest-to-rest move.
+    Ignoring a small reversal merges two strokes, which only lowers the bound (the minimum time
+    is subadditive in the distance): the bound stays valid.
+    """
+    strokes: list[float] = []
+    anchor = extreme = float(x[0])
+    direction = 0.0
+    for value in x[1:]:
+        v = float(value)
+        if direction == 0.0:
+            if abs(v - anchor) > tol:
+                direction, extreme = math.copysign(1.0, v - anchor), v
+        elif (v - extreme) * direction > 0:
+            extreme = v
+        elif (extreme - v) * direction > tol:
+            strokes.append(abs(extreme - anchor))
+            anchor, extreme, direction = extreme, v, -direction
+    if direction != 0.0:
+        strokes.append(abs(extreme - anchor))
+    return strokes
+
+
+def min_motion_s(positions_deg: Array, specs: list[model.JointSpec]) -> float:
+    """A lower bound of the time a rest-to-rest motion along these postures needs.
+
+    The larger of: every step at the fastest joint speed the path allows (joints move together
+    along a fixed path), and per joint its strokes as rest-to-rest moves under the velocity and
+    acceleration limits.
+    """
+    q = np.asarray(positions_deg, dtype=float)
+    if len(q) < 2:
+        return 0.0
+    vmax = np.array([s.max_velocity_deg_s for s in specs])
+    amax = np.array([s.max_acceleration_deg_s2 for s in specs])
+    step_bound = float((np.abs(np.diff(q, axis=0)) / vmax).max(axis=1).sum())
+    stroke_bound = max(
+        sum(min_rest_to_rest_s(d, float(vmax[j]), float(amax[j])) for d in _strokes(q[:, j]))
+        for j in range(q.shape[1])
+    )
+    return max(step_bound, stroke_bound)
+
+
+def min_cycle_s(lr: LoadedRobot, visits: Sequence[ZoneVisit]) -> tuple[float, float]:
+    """(motions, dwells): lower bounds in s of the robot's cycle.
+
+    Free motions at the limits (``min_motion_s``), preserved motions at their recorded time,
+    dwells at their minimum: a zone wait (classified as the pipeline does, from the robot's own
+    ``visits``) may vanish, a process dwell keeps its duration.
+    """
+    q = lr.cycle.trajectory.positions_deg
+    motions = dwells = 0.0
+    for op in classify_dwells(lr.cycle.operations, visits):
+        if op.kind == "motion":
+            motions += op.duration_s if op.preserve else min_motion_s(
+                q[op.start : op.stop + 1], lr.specs)
+        elif op.min_duration_s is not None:
+            dwells += op.min_duration_s
+        elif op.role == "process":
+            dwells += op.duration_s
+    return motions, dwells
+
+
+def check_cycle_time(
+    loaded: model.LoadedCell,
+    robots: Sequence[LoadedRobot],
+    visits: Mapping[str, Sequence[ZoneVisit]],
+) -> Iterator[Problem]:
+    """An explicit ``cycle_time_s`` below some robot's lower bound cannot be met."""
+    cycle_time = loaded.cell.cycle_time_s
+    if cycle_time is None:
+        return
+    for lr in robots:
+        rid = lr.cycle.robot_id
+        motions, dwells = min_cycle_s(lr, visits.get(rid, []))
+        if motions + dwells > cycle_time + 1e-9:
+            yield at(loaded, ("cycle_time_s",), "cycle-time",
+                     f"cycle_time_s {cycle_time:g} s is shorter than robot '{rid}' needs: at "
+                     f"least {motions + dwells:.3f} s (motions at the limits {motions:.3f} s + "
+                     f"process dwells {dwells:.3f} s; original {lr.cycle.duration_s:.3f} s)",
+                     hint="raise cycle_time_s or the robot's limits")

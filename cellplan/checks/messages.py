@@ -1,0 +1,266 @@
+"""pydantic validation errors in the words of the cell file.
+
+pydantic reports a union (a robot's ``source``, an operation, a program step) once per branch:
+a misspelt source key gives ten lines such as ``source.emi: Field required``. ``translate`` keeps
+the branch the user meant (the one whose required key is present) or, when none is, says once
+which keys are valid. Unknown keys get the valid keys and a "did you mean"; missing keys point at
+their mapping; a duplicate robot id points at the second robot.
+"""
+
+from __future__ import annotations
+
+import difflib
+import types
+import typing
+from dataclasses import dataclass
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+from pydantic_core import ErrorDetails
+
+from cellplan import model
+
+Loc = tuple[str | int, ...]
+
+
+@dataclass(frozen=True)
+class Message:
+    loc: Loc
+    message: str
+    hint: str | None = None
+
+
+def _models() -> dict[str, type[BaseModel]]:
+    return {
+        name: obj
+        for name, obj in vars(model).items()
+        if isinstance(obj, type) and issubclass(obj, BaseModel) and obj is not BaseModel
+    }
+
+
+MODELS = _models()
+
+
+def _union_members(tp: Any, out: set[str]) -> None:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        members = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+        if len(members) > 1:
+            out.update(m.__name__ for m in members)
+    for a in args:
+        _union_members(a, out)
+
+
+def _branch_names() -> frozenset[str]:
+    out: set[str] = set()
+    for cls in MODELS.values():
+        for f in cls.model_fields.values():
+            _union_members(f.annotation, out)
+            for meta in f.metadata:
+                _union_members(meta, out)
+    return frozenset(out)
+
+
+BRANCHES = _branch_names()
+"""Class names pydantic puts into an error's location for union members, e.g. 'EmiSource'."""
+
+
+def required_keys(cls: type[BaseModel]) -> list[str]:
+    return [n for n, f in cls.model_fields.items() if f.is_required()]
+
+
+def _is_branch(part: str | int) -> bool:
+    return isinstance(part, str) and part in BRANCHES
+
+
+def translate(e: ValidationError) -> list[Message]:
+    """One message per distinct problem, in the order pydantic found them."""
+    errors = _narrow_unions(list(e.errors()))
+    out: list[Message] = []
+    seen: set[tuple[Loc, str]] = set()
+    for err in errors:
+        msg = err.get("_cellplan_message") or _message(err)
+        assert isinstance(msg, Message)
+        key = (msg.loc, msg.message)
+        if key not in seen:
+            seen.add(key)
+            out.append(msg)
+    return out
+
+
+# --- unions ----------------------------------------------------------------------------------
+
+
+def _narrow_unions(errors: list[ErrorDetails]) -> list[Any]:
+    """Replace each union's per-branch errors by those of the intended branch, or one message."""
+    first = next(
+        ((i, err) for err in errors for i, p in enumerate(err["loc"]) if _is_branch(p)), None
+    )
+    if first is None:
+        return list(errors)
+    i, err = first
+    union_loc = tuple(err["loc"][:i])
+    inside = [
+        x for x in errors if tuple(x["loc"][:i]) == union_loc and len(x["loc"]) > i
+        and _is_branch(x["loc"][i])
+    ]
+    by_branch: dict[str, list[ErrorDetails]] = {}
+    for x in inside:
+        by_branch.setdefault(str(x["loc"][i]), []).append(x)
+    given = _input_at(inside, i)
+    intended = [
+        b for b in by_branch
+        if isinstance(given, dict) and any(k in given for k in required_keys(MODELS[b]))
+    ]
+    if len(intended) == 1:
+        replacement: list[Any] = [_drop(x, i) for x in by_branch[intended[0]]]
+    else:
+        replacement = [_union_message(union_loc, list(by_branch), given, intended)]
+    merged: list[Any] = []
+    for x in errors:
+        if x is inside[0]:
+            merged.extend(replacement)
+        elif not any(x is y for y in inside):
+            merged.append(x)
+    return _narrow_unions(merged)
+
+
+def _drop(err: ErrorDetails, i: int) -> ErrorDetails:
+    loc = err["loc"]
+    out: dict[str, Any] = dict(err)
+    out["loc"] = (*loc[:i], *loc[i + 1 :])
+    out.setdefault("_full_loc", loc)
+    return typing.cast(ErrorDetails, out)
+
+
+def _input_at(branch_errors: list[ErrorDetails], i: int) -> Any:
+    """The user's value at the union: a 'missing' error carries its mapping as input."""
+    for x in branch_errors:
+        if len(x["loc"]) == i + 2 and x["type"] == "missing":
+            return x["input"]
+        if len(x["loc"]) == i + 1:  # the branch itself failed, e.g. not a mapping
+            return x["input"]
+    return None
+
+
+def _union_message(
+    loc: Loc, branches: list[str], given: Any, intended: list[str]
+) -> dict[str, Any]:
+    keys = [k for b in branches for k in required_keys(MODELS[b])[:1]]
+    what = _noun(loc)
+    valid = ", ".join(f"'{k}'" for k in keys)
+    if len(intended) > 1:
+        found = [k for b in intended for k in required_keys(MODELS[b])[:1]]
+        text = f"{what} has {' and '.join(repr(k) for k in found)}: give only one of {valid}"
+        return {"_cellplan_message": Message(loc, text), "loc": loc}
+    if not isinstance(given, dict):
+        text = f"{what} must be a mapping with one of the keys {valid}"
+        return {"_cellplan_message": Message(loc, text), "loc": loc}
+    found_keys = [str(k) for k in given]
+    text = f"{what} needs one of the keys {valid}"
+    if found_keys:
+        text += f" (found {', '.join(repr(k) for k in found_keys)})"
+    hint = _did_you_mean(found_keys, keys)
+    return {"_cellplan_message": Message(loc, text, hint), "loc": loc}
+
+
+def _noun(loc: Loc) -> str:
+    names = [p for p in loc if isinstance(p, str)]
+    last = names[-1] if names else "value"
+    return {
+        "source": "a source",
+        "operations": "an operation",
+        "program": "a program step",
+    }.get(last, f"'{last}'")
+
+
+def _did_you_mean(found: list[str], valid: list[str]) -> str | None:
+    for k in found:
+        close = difflib.get_close_matches(k, valid, n=1, cutoff=0.6)
+        if close and close[0] != k:
+            return f"did you mean '{close[0]}' instead of '{k}'?"
+    return None
+
+
+# --- single errors ---------------------------------------------------------------------------
+
+
+def _message(err: ErrorDetails) -> Message:
+    loc: Loc = tuple(err["loc"])
+    kind = err["type"]
+    text = err["msg"].removeprefix("Value error, ")
+    if loc and loc[-1] == "[key]":
+        key = loc[-2] if len(loc) > 1 else "?"
+        return Message(loc[:-1], f"key '{key}' must be an integer (a joint number, 1-based)")
+    full: Loc = tuple(err.get("_full_loc", loc))  # type: ignore[arg-type]
+    parent = _type_at(full[:-1])
+    if kind == "missing":
+        if parent is tuple:
+            return Message(loc[:-1], "expected [min, max]: two numbers")
+        return Message(loc[:-1], f"missing required key '{loc[-1]}'")
+    if kind == "extra_forbidden":
+        valid = sorted(parent.model_fields) if _is_model(parent) else []
+        text = f"unknown key '{loc[-1]}'"
+        if valid:
+            text += f" (valid keys: {', '.join(valid)})"
+        return Message(loc, text, _did_you_mean([str(loc[-1])], valid))
+    if kind in ("too_long", "too_short") and _type_at(full) is tuple:
+        return Message(loc, "expected [min, max]: two numbers")
+    if text.startswith("duplicate robot id"):
+        return _duplicate(loc, text, err["input"])
+    return Message(loc, text)
+
+
+def _duplicate(loc: Loc, text: str, robots: Any) -> Message:
+    if isinstance(robots, list):
+        seen: dict[Any, int] = {}
+        for i, r in enumerate(robots):
+            rid = r.get("id") if isinstance(r, dict) else None
+            if rid in seen:
+                return Message(
+                    (*loc, i, "id"), text, f"robot {seen[rid]} has the same id; ids must be unique"
+                )
+            seen[rid] = i
+    return Message(loc, text)
+
+
+def _is_model(tp: Any) -> typing.TypeGuard[type[BaseModel]]:
+    return isinstance(tp, type) and issubclass(tp, BaseModel)
+
+
+def _type_at(loc: Loc) -> Any:
+    """The declared type at ``loc`` below ``Cell`` (origin class for containers), or None."""
+    tp: Any = model.Cell
+    for part in loc:
+        tp = _unwrap(tp)
+        if _is_branch(part):
+            tp = MODELS[str(part)]
+        elif _is_model(tp):
+            field = tp.model_fields.get(str(part))
+            if field is None:
+                return None
+            tp = field.annotation
+        elif typing.get_origin(tp) in (list, dict, tuple):
+            args = typing.get_args(tp)
+            tp = args[-1] if typing.get_origin(tp) is not tuple else args[0]
+        else:
+            return None
+    tp = _unwrap(tp)
+    origin = typing.get_origin(tp)
+    return origin if origin in (list, dict, tuple) else tp
+
+
+def _unwrap(tp: Any) -> Any:
+    """Strip Annotated and Optional; a real union of models is returned as it is."""
+    while True:
+        origin = typing.get_origin(tp)
+        if origin is typing.Annotated:
+            tp = typing.get_args(tp)[0]
+        elif origin in (typing.Union, types.UnionType):
+            args = [a for a in typing.get_args(tp) if a is not type(None)]
+            if len(args) != 1:
+                return tp
+            tp = args[0]
+        else:
+            return tp

@@ -1,0 +1,6 @@
+# expect: 2 cycle-time: cycle_time_s 0.5 s is shorter than robot 'R1' needs: at least
+cycle_time_s: 0.5
+name: corpus
+robots:
+  - id: R1
+    source: {emi: data/move.emi}

@@ -1,0 +1,5 @@
+# expect: 5 limit-original: the original cycle of robot 'R1' already breaks the joint 2 jerk limit
+name: corpus
+robots:
+  - id: R1
+    source: {emi: data/too_fast.emi}

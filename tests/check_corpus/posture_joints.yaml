@@ -1,0 +1,8 @@
+# expect: 8 joint-count: posture has 5 joint values but a KR30-3 has 6 joints
+name: corpus
+robots:
+  - id: R1
+    source:
+      program:
+        - ptp: [0, -90, 90, 0, -90, 0]
+        - ptp: [0, 0, 0, 0, -90]

@@ -1,0 +1,5 @@
+# expect: 5 posture-range: robot 'R1' joint 2 is at -140.000° at record 0 (t = 0.000 s), outside its range -135..35°
+name: corpus
+robots:
+  - id: R1
+    source: {emi: data/out_of_range.emi}

@@ -1,0 +1,5 @@
+# expect: 5 schema: a source needs one of the keys 'emi', 'log', 'trace', 'program', 'samples' (found 'emi_file')
+name: corpus
+robots:
+  - id: R1
+    source: {emi_file: data/move.emi}

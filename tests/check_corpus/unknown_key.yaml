@@ -1,0 +1,9 @@
+# expect: 9 schema: unknown key 'velocty_pct' (valid keys: acceleration_pct, name, ptp, velocity_pct) (did you mean 'velocity_pct'
+name: corpus
+robots:
+  - id: R1
+    source:
+      program:
+        - ptp: [0, -90, 90, 0, -90, 0]
+        - ptp: [0, 0, 0, 0, -90, 0]
+          velocty_pct: 50

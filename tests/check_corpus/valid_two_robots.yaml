@@ -1,0 +1,15 @@
+# expect: none
+name: corpus
+robots:
+  - id: R1
+    model: KR30-3
+    source:
+      program:
+        - ptp: [0, -90, 90, 0, -90, 0]
+        - ptp: [0, 0, 0, 0, -90, 0]
+  - id: R2
+    model: KR16
+    source: {emi: data/move.emi}
+zones:
+  - name: shared
+    box: {2: [-60, -30], 3: [30, 60]}

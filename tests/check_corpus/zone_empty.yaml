@@ -1,0 +1,8 @@
+# expect: 8 zone-empty: zone 'shared' joint 3 interval [60, 30] is empty (min must be < max)
+name: corpus
+robots:
+  - id: R1
+    source: {emi: data/move.emi}
+zones:
+  - name: shared
+    box: {2: [-60, -30], 3: [60, 30]}

@@ -1,0 +1,8 @@
+# expect: 8 zone-joint: zone 'shared' names joint 9; a KR30-3 has joints 1..6
+name: corpus
+robots:
+  - id: R1
+    source: {emi: data/move.emi}
+zones:
+  - name: shared
+    box: {2: [-60, -30], 9: [30, 60]}

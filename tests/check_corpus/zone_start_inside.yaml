@@ -1,0 +1,16 @@
+# expect: 15 zone-deadlock: robots R1, R2 all start their cycle inside zone 'shared'
+name: corpus
+robots:
+  - id: R1
+    source:
+      program:
+        - ptp: [0, -45, 45, 0, -90, 0]
+        - ptp: [0, 0, 0, 0, -90, 0]
+  - id: R2
+    source:
+      program:
+        - ptp: [0, -45, 45, 0, -90, 0]
+        - ptp: [0, -90, 90, 0, -90, 0]
+zones:
+  - name: shared
+    box: {2: [-60, -30], 3: [30, 60]}

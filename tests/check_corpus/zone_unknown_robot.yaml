@@ -1,0 +1,11 @@
+# expect: 11 zone-unknown-robot: zone 'shared' names robot 'R3', which the cell does not have (robots: R1, R2)
+name: corpus
+robots:
+  - id: R1
+    source: {emi: data/move.emi}
+  - id: R2
+    source: {emi: data/move.emi}
+zones:
+  - name: shared
+    robots:
+      R3: {2: [-60, -30], 3: [30, 60]}
