@@ -55,8 +55,10 @@ async function loadExamples() {
     if (!(err instanceof api.ApiProblem && err.problem.status === 404)) showProblem(err);
     return;
   }
-  select.replaceChildren(...examples.map((ex) => el("option", { value: ex.name ?? ex.id },
-    ex.title ?? ex.name ?? ex.id)));
+  // An example whose data files are not installed (available: false) is shown but disabled.
+  select.replaceChildren(...examples.map((ex) => el("option",
+    { value: ex.name ?? ex.id, disabled: ex.available === false },
+    `${ex.title ?? ex.name ?? ex.id}${ex.available === false ? " (data files not installed)" : ""}`)));
   if (!examples.length) select.append(el("option", { value: "" }, "No examples available"));
   describeExample();
 }

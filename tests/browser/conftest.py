@@ -6,6 +6,7 @@ Playwright's own browser download is never used: chromium comes from the system.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
 import socket
@@ -68,17 +69,31 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def clean_env(data_dir: Path) -> dict[str, str]:
+    """The environment without the caller's CELLPLAN_* settings (no token, no other data)."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("CELLPLAN_")}
+    env["CELLPLAN_DATA_DIR"] = str(data_dir)
+    return env
+
+
+def server_command(port: int, data_dir: Path) -> list[str]:
+    """``cellplan serve`` (uvicorn on the app factory until the serve command lands)."""
+    if importlib.util.find_spec("cellplan.commands.serve") is not None:
+        return [sys.executable, "-m", "cellplan.cli", "serve", "--host", "127.0.0.1",
+                "--port", str(port), "--data-dir", str(data_dir)]
+    return [sys.executable, "-m", "uvicorn", "--factory", "api.app:app_from_env",
+            "--host", "127.0.0.1", "--port", str(port)]
+
+
 @pytest.fixture
 def server(tmp_path: Path) -> Iterator[str]:
     """``cellplan serve`` as a real process on a free port with a temporary data directory."""
     port = free_port()
-    env = {k: v for k, v in os.environ.items() if not k.startswith("CELLPLAN_")}
     log_path = tmp_path / "server.log"
     with log_path.open("wb") as log:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "cellplan.cli", "serve", "--host", "127.0.0.1",
-             "--port", str(port), "--data-dir", str(tmp_path / "data")],
-            stdout=log, stderr=subprocess.STDOUT, env=env, cwd=REPO,
+            server_command(port, tmp_path / "data"),
+            stdout=log, stderr=subprocess.STDOUT, env=clean_env(tmp_path / "data"), cwd=REPO,
         )
         base = f"http://127.0.0.1:{port}"
         try:

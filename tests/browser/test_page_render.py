@@ -68,7 +68,7 @@ def serve(page: Any, api: dict[tuple[str, str], Handler]) -> list[str]:
         request = route.request
         path = re.sub(r"^https?://[^/]+", "", request.url).split("?")[0]
         if not path.startswith("/api/"):
-            file = STATIC / ("index.html" if path == "/" else path.lstrip("/"))
+            file = STATIC / ("index.html" if path == "/" else path.removeprefix("/static/"))
             if file.is_file():
                 route.fulfill(body=file.read_bytes(),
                               content_type=CONTENT_TYPES.get(file.suffix, "text/plain"))
