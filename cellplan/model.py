@@ -276,6 +276,8 @@ class LoadedCell:
     cell: Cell
     path: Path | None
     lines: dict[tuple[str | int, ...], int]
+    name: str | None = None
+    """The label messages use (default: the path); e.g. an uploaded file's name."""
 
     @property
     def base_dir(self) -> Path:
@@ -283,6 +285,8 @@ class LoadedCell:
 
     @property
     def label(self) -> str:
+        if self.name is not None:
+            return self.name
         return str(self.path) if self.path is not None else "<cell>"
 
     def line_of(self, loc: tuple[str | int, ...]) -> int | None:
@@ -354,9 +358,9 @@ def parse_cell(text: str, label: str = "<cell>", path: Path | None = None) -> Lo
     try:
         cell = Cell.model_validate(data)
     except ValidationError as e:
-        loaded = LoadedCell(Cell.model_construct(), path, lines)
+        loaded = LoadedCell(Cell.model_construct(), path, lines, label)
         raise errors_from_validation(e, loaded)[0] from None
-    return LoadedCell(cell, path, lines)
+    return LoadedCell(cell, path, lines, label)
 
 
 def validation_errors(text: str, label: str, path: Path | None = None) -> list[CellError]:
@@ -370,23 +374,19 @@ def validation_errors(text: str, label: str, path: Path | None = None) -> list[C
     try:
         Cell.model_validate(data)
     except ValidationError as e:
-        return errors_from_validation(e, LoadedCell(Cell.model_construct(), path, lines))
+        return errors_from_validation(e, LoadedCell(Cell.model_construct(), path, lines, label))
     return []
 
 
 def errors_from_validation(e: ValidationError, loaded: LoadedCell) -> list[CellError]:
-    out: list[CellError] = []
-    seen: set[tuple[Any, ...]] = set()
-    for err in e.errors():
-        # Drop union branch names (e.g. 'EmiSource') from the location the user sees.
-        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p[:1].isupper()))
-        key = (loc, err["msg"])
-        if key in seen:
-            continue
-        seen.add(key)
-        msg = err["msg"].removeprefix("Value error, ")
-        out.append(loaded.error(msg, loc))
-    return out
+    """pydantic's errors as ``CellError``s at the YAML line of the key at fault.
+
+    The wording lives in ``cellplan.checks.messages``: union errors name the valid keys (e.g. the
+    source kinds), unknown keys get a "did you mean", duplicates point at the second occurrence.
+    """
+    from cellplan.checks.messages import translate
+
+    return [loaded.error(m.message, m.loc, m.hint) for m in translate(e)]
 
 
 def load_cell(path: str | Path) -> LoadedCell:
