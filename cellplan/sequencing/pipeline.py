@@ -105,7 +105,7 @@ def plan_zones(
             hint="raise cycle_time_s or change the zones",
         )
     problem = problem_for(base, found.best.order, shared, opts.zone_margin_s)
-    mode_costs = _mode_costs(base, found, shared, opts.zone_margin_s, executor)
+    mode_costs = _mode_costs(base, found, shared, opts.zone_margin_s)
     report: dict[str, Any] = {
         "sequence": found.sequence(),
         "orders": orders,
@@ -120,7 +120,7 @@ def plan_zones(
 
 
 def _mode_costs(base: CellProblem, found: SearchResult, shared: Sequence[ZoneVisit],
-                margin_s: float, executor: Executor | None) -> dict[str, Any]:
+                margin_s: float) -> dict[str, Any]:
     """Cost of the best order in both modes; the other mode is solved once more (sequential
     mode keeps the recorded waits, so it is scored with the recorded order)."""
     assert found.best is not None
@@ -128,8 +128,7 @@ def _mode_costs(base: CellProblem, found: SearchResult, shared: Sequence[ZoneVis
     other: Literal["full", "sequential"] = "sequential" if base.mode == "full" else "full"
     order = original_order(shared) if other == "sequential" else found.best.order
     problem = problem_for(dataclasses.replace(base, mode=other), order, shared, margin_s)
-    result = (executor.submit(score_order, problem).result() if executor is not None
-              else score_order(problem))
+    result = score_order(problem)  # one solve: cheaper here than starting a worker
     out[other] = result.cost if result.status is Status.OK else None
     if result.status is not Status.OK:
         out[f"{other}_message"] = result.message

@@ -31,6 +31,7 @@ Scorer = Callable[[CellProblem], RetimeResult]
 Strategy = Literal["auto", "exhaustive", "milp"]
 Progress = Callable[[str, int, int], None]
 REL_TOL = 1e-9
+INLINE_BELOW = 3
 
 
 def score_order(problem: CellProblem) -> RetimeResult:
@@ -107,12 +108,15 @@ def search(
     time_limit_s: float | None = None,
     bound_scale: float | None = None,
     max_in_flight: int | None = None,
+    inline_below: int = INLINE_BELOW,
     progress: Progress | None = None,
 ) -> SearchResult:
     """The best zone order for ``problem`` (a cell problem without zone constraints).
 
     In: the shared visits (``zones.shared_visits``), the zone margin, where to score. ``auto``
-    searches exhaustively when there are at most ``max_exhaustive`` combinations.
+    searches exhaustively when there are at most ``max_exhaustive`` combinations. Fewer than
+    ``inline_below`` exhaustive candidates are scored in this process: starting worker
+    processes costs more than a couple of small solves.
     Out: a ``SearchResult`` (best order and its result, every candidate). Never raises for a
     candidate that fails; ``best`` is ``None`` when no order could be timed.
     """
@@ -125,6 +129,8 @@ def search(
         max_in_flight = int(getattr(executor, "_max_workers", 1) or 1) if executor else 1
     deadline = None if time_limit_s is None else t0 + time_limit_s
     if strategy == "exhaustive":
+        if n_orders < inline_below:
+            pool = _Inline()
         res = _exhaustive(problem, visits, margin_s, pool, scorer, deadline, progress)
     else:
         res = _milp(problem, visits, margin_s, pool, scorer, deadline, bound_scale,
