@@ -209,8 +209,10 @@ def generate(program: model.ProgramSource, axes: list[PtpAxis], h: float = H_S,
     for k, step in enumerate(program.program):
         if isinstance(step, model.PtpMove):
             target = _posture(step.ptp, axes, k, "ptp")
-            pieces.append(move(here, target, axes, step.velocity_pct, step.acceleration_pct, h))
-            here = target
+            records = move(here, target, axes, step.velocity_pct, step.acceleration_pct, h)
+            if len(records):  # a move shorter than 1e-9° in every joint is no move
+                pieces.append(records)
+                here = target
         else:
             n = max(round(step.wait_s / h), 1)
             pieces.append(np.repeat(here[None, :], n, axis=0))

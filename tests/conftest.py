@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from cellplan import model
+from tests.synthetic import quintic_move
 
 REPO = Path(__file__).resolve().parents[1]
 AREUS_DIR = Path(__file__).resolve().parents[2] / "shared" / "data" / "areus"
@@ -34,6 +35,7 @@ def write_file(tmp_path: Path) -> Callable[[str, str], Path]:
 
     def write(name: str, text: str) -> Path:
         path = tmp_path / name
+        path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8", newline="")
         return path
 
@@ -46,21 +48,13 @@ def kr30() -> model.Robot:
     return model.Robot(id="KR30", model="KR30-3", source=model.SamplesSource(samples=[[0.0] * 6]))
 
 
-def smooth_move(a: list[float], b: list[float], duration_s: float, h: float = 0.012) -> np.ndarray:
-    """Rest-to-rest minimum-jerk (quintic) move sampled every ``h``, both ends included."""
-    n = max(round(duration_s / h), 1)
-    s = np.linspace(0.0, 1.0, n + 1)
-    p = 10 * s**3 - 15 * s**4 + 6 * s**5
-    return np.asarray(a, float)[None, :] + p[:, None] * (np.asarray(b, float) - np.asarray(a, float))
-
-
 @pytest.fixture
 def smooth_cycle() -> np.ndarray:
     """A 6-joint cycle on the 12 ms grid: two smooth moves with a 0.24 s standstill between."""
     a = [-160.0, -90.0, 90.0, 0.0, -90.0, 0.0]
     b = [-100.0, -70.0, 60.0, 30.0, -60.0, 20.0]
     c = [-130.0, -95.0, 100.0, -10.0, -90.0, 5.0]
-    first = smooth_move(a, b, 1.2)
+    first = quintic_move(a, b, 1.2)
     rest = np.repeat(first[-1:], 20, axis=0)
-    second = smooth_move(b, c, 0.9)[1:]
+    second = quintic_move(b, c, 0.9)[1:]
     return np.vstack([first, rest, second])

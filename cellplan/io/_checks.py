@@ -117,5 +117,5 @@ def read_text(path: str | Path, label: str, kind: str) -> str:
     except UnicodeDecodeError as e:
         line = data[: e.start].count(b"\n") + 1
         raise FormatError(
-            f"not a {kind} text file (byte {e.start} is not text)", file=label, line=line
+            f"byte {e.start} is not text: expected a {kind} text file", file=label, line=line
         ) from None
