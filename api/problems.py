@@ -95,7 +95,10 @@ def not_found(what: str) -> Problem:
 
 
 def respond(problem: Problem, request: Request) -> JSONResponse:
-    body = problem.document(str(request.url.path)).model_dump(exclude_none=True)
+    # Top-level members without a value are left out (RFC 9457); an error item keeps its nulls
+    # so that clients can rely on every key being there.
+    doc = problem.document(str(request.url.path)).model_dump()
+    body = {k: v for k, v in doc.items() if v is not None}
     return JSONResponse(body, status_code=problem.status, media_type=MEDIA_TYPE,
                         headers=problem.headers)
 
