@@ -23,7 +23,9 @@ function where(p) {
 function problemItem(p) {
   if (typeof p === "string") return el("li", {}, p);
   const at = where(p);
-  return el("li", {}, at ? el("code", { class: "where" }, at) : null, at ? " " : null,
+  return el("li", { class: p.severity ? `severity-${p.severity}` : undefined },
+    p.severity ? el("strong", {}, `${p.severity}: `) : null,
+    at ? el("code", { class: "where" }, at) : null, at ? " " : null,
     p.message ?? p.detail ?? p.msg ?? "", p.hint ? el("span", { class: "hint" }, ` (${p.hint})`) : null);
 }
 
@@ -37,6 +39,10 @@ export function showProblem(problem) {
   $("#problem-detail").textContent = `${doc.detail ?? ""}${own ? ` [${own}]` : ""}${status}`.trim();
   const list = doc.errors ?? doc.problems ?? [];
   $("#problem-list").replaceChildren(...(Array.isArray(list) ? list : []).map(problemItem));
+  if (doc.status === 401) {
+    $("#problem-list").append(el("li", {}, "Enter the server's API token under “API token”."));
+    $("#auth").open = true;
+  }
   $("#problem").hidden = false;
 }
 
@@ -175,8 +181,13 @@ async function check() {
   try {
     const answer = await api.checkUpload(cell, [...$("#data-files").files]);
     const problems = answer.problems ?? answer.errors ?? [];
-    $("#check-summary").textContent = problems.length
-      ? `${problems.length} problem${problems.length === 1 ? "" : "s"} found.` : "The cell is valid.";
+    const count = (n, what) => `${n} ${what}${n === 1 ? "" : "s"}`;
+    const errors = problems.filter((p) => (p.severity ?? "error") === "error").length;
+    const warnings = problems.length - errors;
+    $("#check-summary").textContent = (answer.valid ?? errors === 0)
+      ? `The cell is valid${warnings ? ` (${count(warnings, "warning")})` : ""}.`
+      : `The cell is not valid: ${count(errors, "error")}${warnings ? `, ${count(warnings, "warning")}` : ""}.`;
+    $("#check-result").dataset.valid = String(answer.valid ?? (errors === 0));
     $("#check-list").replaceChildren(...problems.map(problemItem));
     $("#check-result").hidden = false;
   } catch (err) {
@@ -191,6 +202,11 @@ async function cancel() {
 
 function init() {
   $("#token").value = api.getToken();
+  $("#token").addEventListener("change", () => {
+    api.setToken($("#token").value.trim());
+    clearProblem();
+    void loadExamples();
+  });
   $("#job-form").addEventListener("submit", submit);
   $("#check-button").addEventListener("click", check);
   $("#cancel-button").addEventListener("click", cancel);

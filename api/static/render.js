@@ -169,7 +169,7 @@ function renderPlots(plots, container) {
 
 /** A download link; with a token it fetches the file with the header and saves the blob. */
 function downloadLink(url, name, text) {
-  const link = el("a", { href: url, download: name ?? true }, text);
+  const link = el("a", { href: url, download: name }, text);
   link.addEventListener("click", async (event) => {
     if (!getToken() || link.dataset.blob) return;
     event.preventDefault();
@@ -187,7 +187,7 @@ function renderDownloads(jobId, report, job, urls) {
       `${name} (robot ${id})`));
   });
   const links = job?.links ?? {};
-  items.push(el("li", {}, downloadLink(links.files_zip ?? zipUrl(jobId), null,
+  items.push(el("li", {}, downloadLink(links.files_zip ?? zipUrl(jobId), "files.zip",
     "files.zip (all files)")));
   items.push(el("li", {}, downloadLink(links.report ?? `${API}/jobs/${encodeURIComponent(jobId)}/report`,
     "report.json", "report.json")));

@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -85,15 +86,17 @@ def server_command(port: int, data_dir: Path) -> list[str]:
             "--host", "127.0.0.1", "--port", str(port)]
 
 
-@pytest.fixture
-def server(tmp_path: Path) -> Iterator[str]:
-    """``cellplan serve`` as a real process on a free port with a temporary data directory."""
+@contextmanager
+def running_server(tmp_path: Path, env: dict[str, str] | None = None) -> Iterator[str]:
+    """``cellplan serve`` as a real process on a free port with a temporary data directory;
+    yields its base URL once /readyz answers, stops it afterwards."""
     port = free_port()
-    log_path = tmp_path / "server.log"
+    log_path = tmp_path / f"server-{port}.log"
     with log_path.open("wb") as log:
         proc = subprocess.Popen(
             server_command(port, tmp_path / "data"),
-            stdout=log, stderr=subprocess.STDOUT, env=clean_env(tmp_path / "data"), cwd=REPO,
+            stdout=log, stderr=subprocess.STDOUT,
+            env={**clean_env(tmp_path / "data"), **(env or {})}, cwd=REPO,
         )
         base = f"http://127.0.0.1:{port}"
         try:
@@ -117,3 +120,16 @@ def server(tmp_path: Path) -> Iterator[str]:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[str]:
+    """A real server without a token."""
+    with running_server(tmp_path) as base:
+        yield base
+
+
+@pytest.fixture
+def start_server(tmp_path: Path) -> Any:
+    """``start_server(env)``: a context manager running a real server with extra settings."""
+    return lambda env=None: running_server(tmp_path, env)
