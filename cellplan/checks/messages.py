@@ -76,7 +76,7 @@ def _is_branch(part: str | int) -> bool:
 
 def translate(e: ValidationError) -> list[Message]:
     """One message per distinct problem, in the order pydantic found them."""
-    errors = _narrow_unions(list(e.errors()))
+    errors = _narrow_unions(list(e.errors()), frozenset())
     out: list[Message] = []
     seen: set[tuple[Loc, str]] = set()
     for err in errors:
@@ -92,19 +92,29 @@ def translate(e: ValidationError) -> list[Message]:
 # --- unions ----------------------------------------------------------------------------------
 
 
-def _narrow_unions(errors: list[ErrorDetails]) -> list[Any]:
-    """Replace each union's per-branch errors by those of the intended branch, or one message."""
-    first = next(
-        ((i, err) for err in errors for i, p in enumerate(err["loc"]) if _is_branch(p)), None
-    )
+def _union_position(loc: Loc, done: frozenset[Loc]) -> int | None:
+    """Index in pydantic's ``loc`` of the first member name of a union not narrowed yet."""
+    for i, part in enumerate(loc):
+        if (_is_branch(part) and loc[:i] not in done
+                and _is_union(_walk(loc[:i])[0])):
+            return i
+    return None
+
+
+def _narrow_unions(errors: list[Any], done: frozenset[Loc]) -> list[Any]:
+    """Replace each union's per-branch errors by those of the intended branch, or one message.
+
+    Locations stay pydantic's (with member names) so that types can be looked up; ``done``
+    holds the unions already narrowed.
+    """
+    first = next(((i, err) for err in errors if "type" in err
+                  if (i := _union_position(tuple(err["loc"]), done)) is not None), None)
     if first is None:
-        return list(errors)
+        return errors
     i, err = first
-    union_loc = tuple(err["loc"][:i])
-    inside = [
-        x for x in errors if tuple(x["loc"][:i]) == union_loc and len(x["loc"]) > i
-        and _is_branch(x["loc"][i])
-    ]
+    union_loc: Loc = tuple(err["loc"][:i])
+    inside = [x for x in errors if "type" in x and len(x["loc"]) > i
+              and tuple(x["loc"][:i]) == union_loc and _is_branch(x["loc"][i])]
     by_branch: dict[str, list[ErrorDetails]] = {}
     for x in inside:
         by_branch.setdefault(str(x["loc"][i]), []).append(x)
@@ -114,7 +124,7 @@ def _narrow_unions(errors: list[ErrorDetails]) -> list[Any]:
         if isinstance(given, dict) and any(k in given for k in required_keys(MODELS[b]))
     ]
     if len(intended) == 1:
-        replacement: list[Any] = [_drop(x, i) for x in by_branch[intended[0]]]
+        replacement: list[Any] = list(by_branch[intended[0]])
     else:
         replacement = [_union_message(union_loc, list(by_branch), given, intended)]
     merged: list[Any] = []
@@ -123,15 +133,7 @@ def _narrow_unions(errors: list[ErrorDetails]) -> list[Any]:
             merged.extend(replacement)
         elif not any(x is y for y in inside):
             merged.append(x)
-    return _narrow_unions(merged)
-
-
-def _drop(err: ErrorDetails, i: int) -> ErrorDetails:
-    loc = err["loc"]
-    out: dict[str, Any] = dict(err)
-    out["loc"] = (*loc[:i], *loc[i + 1 :])
-    out.setdefault("_full_loc", loc)
-    return typing.cast(ErrorDetails, out)
+    return _narrow_unions(merged, done | {union_loc})
 
 
 def _input_at(branch_errors: list[ErrorDetails], i: int) -> Any:
@@ -148,6 +150,7 @@ def _union_message(
     loc: Loc, branches: list[str], given: Any, intended: list[str]
 ) -> dict[str, Any]:
     keys = [k for b in branches for k in required_keys(MODELS[b])[:1]]
+    loc = _walk(loc)[1]
     what = _noun(loc)
     valid = ", ".join(f"'{k}'" for k in keys)
     if len(intended) > 1:
@@ -178,6 +181,7 @@ def _noun(loc: Loc) -> str:
 def _did_you_mean(found: list[str], valid: list[str]) -> str | None:
     for k in found:
         close = difflib.get_close_matches(k, valid, n=1, cutoff=0.6)
+        close += [v for v in valid if k.startswith(v) or v.startswith(k)]  # 'emi_file' -> 'emi'
         if close and close[0] != k:
             return f"did you mean '{close[0]}' instead of '{k}'?"
     return None
@@ -187,14 +191,14 @@ def _did_you_mean(found: list[str], valid: list[str]) -> str | None:
 
 
 def _message(err: ErrorDetails) -> Message:
-    loc: Loc = tuple(err["loc"])
+    full: Loc = tuple(err["loc"])
+    loc = _walk(full)[1]
     kind = err["type"]
     text = err["msg"].removeprefix("Value error, ")
     if loc and loc[-1] == "[key]":
         key = loc[-2] if len(loc) > 1 else "?"
         return Message(loc[:-1], f"key '{key}' must be an integer (a joint number, 1-based)")
-    full: Loc = tuple(err.get("_full_loc", loc))  # type: ignore[arg-type]
-    parent = _type_at(full[:-1])
+    parent = _walk(full[:-1])[0]
     if kind == "missing":
         if parent is tuple:
             return Message(loc[:-1], "expected [min, max]: two numbers")
@@ -205,7 +209,7 @@ def _message(err: ErrorDetails) -> Message:
         if valid:
             text += f" (valid keys: {', '.join(valid)})"
         return Message(loc, text, _did_you_mean([str(loc[-1])], valid))
-    if kind in ("too_long", "too_short") and _type_at(full) is tuple:
+    if kind in ("too_long", "too_short") and _walk(full)[0] is tuple:
         return Message(loc, "expected [min, max]: two numbers")
     if text.startswith("duplicate robot id"):
         return _duplicate(loc, text, err["input"])
@@ -229,26 +233,35 @@ def _is_model(tp: Any) -> typing.TypeGuard[type[BaseModel]]:
     return isinstance(tp, type) and issubclass(tp, BaseModel)
 
 
-def _type_at(loc: Loc) -> Any:
-    """The declared type at ``loc`` below ``Cell`` (origin class for containers), or None."""
+def _is_union(tp: Any) -> bool:
+    return typing.get_origin(tp) in (typing.Union, types.UnionType)
+
+
+def _walk(loc: Loc) -> tuple[Any, Loc]:
+    """The declared type at pydantic's ``loc`` below ``Cell`` (the origin class for containers,
+    None when unknown) and the location the user sees: without the union member names."""
     tp: Any = model.Cell
+    shown: list[str | int] = []
     for part in loc:
         tp = _unwrap(tp)
-        if _is_branch(part):
-            tp = MODELS[str(part)]
+        if _is_union(tp):
+            members = {getattr(a, "__name__", None): a for a in typing.get_args(tp)}
+            if part in members:
+                tp = members[part]
+                continue
+            tp = None
         elif _is_model(tp):
             field = tp.model_fields.get(str(part))
-            if field is None:
-                return None
-            tp = field.annotation
+            tp = field.annotation if field is not None else None
         elif typing.get_origin(tp) in (list, dict, tuple):
             args = typing.get_args(tp)
             tp = args[-1] if typing.get_origin(tp) is not tuple else args[0]
         else:
-            return None
+            tp = None
+        shown.append(part)
     tp = _unwrap(tp)
     origin = typing.get_origin(tp)
-    return origin if origin in (list, dict, tuple) else tp
+    return (origin if origin in (list, dict, tuple) else tp), tuple(shown)
 
 
 def _unwrap(tp: Any) -> Any:
