@@ -1,4 +1,4 @@
-"""The PTP generator: synchronised moves, the KR30 timings of BRIEF.md §5, limits on every record."""
+"""The PTP generator: synchronised moves, the KR30 timings of BRIEF.md §5, limits held."""
 
 from __future__ import annotations
 
@@ -87,7 +87,9 @@ moves = st.lists(st.floats(-170, 170, allow_nan=False), min_size=6, max_size=6)
 
 @settings(max_examples=50, deadline=None)
 @given(st.lists(st.tuples(moves, st.floats(1, 100), st.floats(1, 100)), min_size=1, max_size=4))
-def test_property_limits_hold_on_every_record(steps: list[tuple[list[float], float, float]]) -> None:
+def test_property_limits_hold_on_every_record(
+    steps: list[tuple[list[float], float, float]],
+) -> None:
     robot = model.Robot(id="R", model="KR30-3", source=model.SamplesSource(samples=[[0.0] * 6]),
                         joints={2: model.JointOverride(min_deg=-180, max_deg=180),
                                 3: model.JointOverride(min_deg=-180, max_deg=180),

@@ -12,7 +12,6 @@ from cellplan import model, sources
 from cellplan.errors import CellError, FormatError
 from cellplan.io import emi, logger
 from cellplan.trajectory import Trajectory
-
 from tests.synthetic import quintic_move
 
 A = [-160.0, -90.0, 90.0, 0.0, -90.0, 0.0]
@@ -62,7 +61,8 @@ def test_trace_source_with_configured_columns(write_file: Callable[[str, str], P
 
 
 def test_program_source(write_file: Callable[[str, str], Path]) -> None:
-    src = f"{{start: {A}, program: [{{ptp: {B}}}, {{wait_s: 0.24}}, {{ptp: {A}, velocity_pct: 50}}]}}"
+    steps = f"[{{ptp: {B}}}, {{wait_s: 0.24}}, {{ptp: {A}, velocity_pct: 50}}]"
+    src = f"{{start: {A}, program: {steps}}}"
     cyc = load(write_file, cell(src))
     assert [op.kind for op in cyc.operations] == ["motion", "dwell", "motion"]
     assert cyc.operations[1].duration_s == pytest.approx(0.24)
