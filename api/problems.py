@@ -111,6 +111,21 @@ def responses(*codes: int) -> dict[int | str, dict[str, Any]]:
     }
 
 
+def document_problem_media_type(schema: dict[str, Any]) -> dict[str, Any]:
+    """Problems are sent as ``application/problem+json``: say so in the OpenAPI document (FastAPI
+    files a response model under ``application/json``)."""
+    ref = {"$ref": "#/components/schemas/ProblemDocument"}
+    for ops in schema.get("paths", {}).values():
+        for op in ops.values():
+            for response in op.get("responses", {}).values():
+                content = response.get("content", {})
+                if MEDIA_TYPE in content and content.get("application/json", {}).get(
+                        "schema") == ref:
+                    del content["application/json"]
+                    content[MEDIA_TYPE] = {"schema": ref}
+    return schema
+
+
 def _validation_items(exc: RequestValidationError) -> list[ErrorItem]:
     items = []
     for err in exc.errors():

@@ -22,6 +22,10 @@ from api.store import JobRow, Store
 from cellplan.errors import CellError
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
+MEDIA = {".emi": "text/plain; charset=utf-8", ".src": "text/plain; charset=utf-8",
+         ".json": "application/json", ".png": "image/png", ".svg": "image/svg+xml",
+         ".csv": "text/csv; charset=utf-8"}
+MEDIA_TYPES = [*dict.fromkeys(MEDIA.values()), "application/octet-stream"]
 JobId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="The job's id.")]
 FileName = Annotated[str, Path(pattern=views.OUTPUT_NAME.pattern, description="An output file.")]
 
@@ -212,13 +216,10 @@ def get_zip(job_id: JobId, store: StoreDep, settings: SettingsDep) -> FileRespon
                         filename=f"{job.cell_name}-{job.id[:8]}.zip")
 
 
-MEDIA = {".emi": "text/plain; charset=utf-8", ".src": "text/plain; charset=utf-8",
-         ".json": "application/json", ".png": "image/png", ".svg": "image/svg+xml",
-         ".csv": "text/csv; charset=utf-8"}
 
 
 @router.get("/{job_id}/files/{name}", response_class=FileResponse,
-            responses={200: {"content": {"text/plain": {}, "image/png": {}},
+            responses={200: {"content": {m.split(";")[0]: {} for m in MEDIA_TYPES},
                              "description": "The file"},
                        **responses(401, 404, 409, 422)},
             summary="One output file: <robot>.emi, <robot>.src, report.json, *.png")
