@@ -47,6 +47,7 @@ def write(problems: list[Problem], fmt: str, out: TextIO) -> None:
     for p in problems:
         out.write((github_line(p) if fmt == "github" else str(p)) + "\n")
     if fmt == "text":
+        out.flush()  # the summary goes to stderr, after the lines
         print(f"{errors} error(s), {warnings} warning(s)", file=sys.stderr)
 
 

@@ -1,0 +1,8 @@
+# expect: 8 zone-beyond-range: zone 'shared' joint 2 interval [-60, 50] reaches beyond robot 'R1' joint range -135..35°
+name: corpus
+robots:
+  - id: R1
+    source: {emi: data/move.emi}
+zones:
+  - name: shared
+    box: {2: [-60, 50], 3: [30, 60]}
