@@ -138,21 +138,24 @@ def classify_dwells(
     """Operations with every dwell's ``role`` filled in: ``wait`` or ``process``.
 
     A role already set (the cell file's ``dwell_roles`` or a dwell operation's ``role``) stays.
-    Otherwise a dwell is a wait when the motion right after it enters a zone (the standstill in
-    front of a booked zone); every other dwell is part of the process and keeps its duration.
+    Otherwise a dwell is a wait when the motion right after it enters a zone before it leaves
+    one (the standstill in front of a booked zone, possibly while holding another); every other
+    dwell, e.g. work inside a zone before moving out, is process and keeps its duration.
     ``visits`` are the robot's own visits (other robots' are ignored).
     """
-    enters = sorted(v.enter_index for v in visits)
+    events = sorted([(v.enter_index, "enter") for v in visits]
+                    + [(v.leave_guard_index, "leave") for v in visits if v.leave_guard_index
+                       > v.leave_index])
     out = list(operations)
     for i, op in enumerate(operations):
         if op.kind != "dwell" or op.role is not None:
             continue
         nxt = operations[i + 1] if i + 1 < len(operations) else None
         role: Literal["process", "wait"] = "process"
-        if nxt is not None and nxt.kind == "motion" and any(
-            op.stop < e <= nxt.stop for e in enters
-        ):
-            role = "wait"
+        if nxt is not None and nxt.kind == "motion":
+            first = next((kind for idx, kind in events if op.stop < idx <= nxt.stop), None)
+            if first == "enter":
+                role = "wait"
         out[i] = dataclasses.replace(op, role=role)
     return out
 

@@ -29,7 +29,35 @@ def _cvxpy() -> Any:
     """CVXPY, imported on first use (its typing is partial: treat it as ``Any``)."""
     import importlib
 
+    _silence_highs_banner()
     return importlib.import_module("cvxpy")
+
+
+_BANNER_DONE = False
+
+
+def _silence_highs_banner() -> None:
+    """HiGHS prints a banner on stdout at its first use in a process; swallow it once, so that
+    the CLI's output (and a JSON on stdout) stays clean."""
+    global _BANNER_DONE
+    if _BANNER_DONE:
+        return
+    import os
+    import sys
+
+    import highspy
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(null)
+    _BANNER_DONE = True
 
 
 @dataclass(frozen=True)
@@ -175,7 +203,8 @@ class OrderMilp:
         if self.exhausted:
             return None
         prob = cp.Problem(self.objective, self.constraints + self.cuts)
-        prob.solve(solver=cp.HIGHS, mip_rel_gap=MIP_REL_GAP)
+        prob.solve(solver=cp.HIGHS, mip_rel_gap=MIP_REL_GAP, output_flag=False,
+                   log_to_console=False)
         self.n_solves += 1
         self.solve_s += float(prob.solver_stats.solve_time or 0.0)
         if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):

@@ -10,15 +10,19 @@
 # - R4 takes Z3 and reaches into Z2 while still in Z3.
 # Z1 has 3 visitors, Z2 3, Z3 2: 6 x 6 x 2 = 72 combinations, more than
 # options.max_exhaustive_orders (64), so the MILP search proposes orders and proves the best.
-# Recorded order: Z1 R1 > R3 > R2, Z2 R1 > R4 > R2, Z3 R3 > R4 (waits before entries).
+# Recorded order: Z1 R1 > R3 > R2, Z2 R1 > R4 > R2, Z3 R3 > R4. Every zone entry follows a
+# standstill (a zone wait, as a KUKA program waits for its booking), which the optimiser may
+# stretch or drop.
 name: four-robots-three-zones
-cycle_time_s: 9.5
+cycle_time_s: 10.0
 robots:
   - id: R1
     source:
       start: [0, -90, 90, 0, -90, 0]
       program:
+        - wait_s: 0.1
         - {ptp: [50, -90, 90, 0, -90, 0]}
+        - wait_s: 0.1
         - {ptp: [50, -90, 90, 50, -90, 0]}
         - wait_s: 0.3
         - {ptp: [0, -90, 90, 50, -90, 0]}
@@ -27,7 +31,7 @@ robots:
     source:
       start: [0, -90, 90, 0, -90, 0]
       program:
-        - wait_s: 5.94
+        - wait_s: 6.34
         - {ptp: [0, -90, 90, 50, -90, 0]}
         - wait_s: 0.2
         - {ptp: [50, -90, 90, 50, -90, 0]}
@@ -38,10 +42,11 @@ robots:
     source:
       start: [0, -90, 90, 0, -90, 0]
       program:
-        - wait_s: 1.62
+        - wait_s: 1.87
         - {ptp: [50, -90, 90, 0, -90, 0]}
         - wait_s: 0.3
         - {ptp: [0, -90, 90, 0, -90, 0]}
+        - wait_s: 0.1
         - {ptp: [0, -90, 90, 0, -90, 50]}
         - wait_s: 0.3
         - {ptp: [0, -90, 90, 0, -90, 0]}
@@ -49,7 +54,7 @@ robots:
     source:
       start: [0, -90, 90, 0, -90, 0]
       program:
-        - wait_s: 4.27
+        - wait_s: 4.67
         - {ptp: [0, -90, 90, 0, -90, 50]}
         - wait_s: 0.2
         - {ptp: [0, -90, 90, 50, -90, 50]}

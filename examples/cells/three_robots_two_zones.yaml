@@ -5,12 +5,13 @@
 # Recorded order: Z1 R1 then R2, Z2 R2 then R3 (the waits before entries are zone waits).
 # 2 x 2 = 4 order combinations, searched exhaustively.
 name: three-robots-two-zones
-cycle_time_s: 5.6
+cycle_time_s: 5.8
 robots:
   - id: R1
     source:
       start: [0, -90, 90, 0, -90, 0]
       program:
+        - wait_s: 0.1
         - {ptp: [50, -90, 90, 0, -90, 0]}
         - wait_s: 0.3
         - {ptp: [0, -90, 90, 0, -90, 0]}
@@ -18,7 +19,7 @@ robots:
     source:
       start: [0, -90, 90, 0, -90, 0]
       program:
-        - wait_s: 1.02
+        - wait_s: 1.12
         - {ptp: [-50, -90, 90, 0, -90, 0]}
         - wait_s: 0.3
         - {ptp: [50, -90, 90, 0, -90, 0], velocity_pct: 80}
@@ -28,7 +29,7 @@ robots:
     source:
       start: [0, -90, 90, 0, -90, 0]
       program:
-        - wait_s: 3.55
+        - wait_s: 3.65
         - {ptp: [-50, -90, 90, 0, -90, 0]}
         - wait_s: 0.3
         - {ptp: [0, -90, 90, 0, -90, 0]}
