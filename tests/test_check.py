@@ -239,3 +239,27 @@ zones:
 def test_examples_are_valid(examples_dir: Path) -> None:
     found = check_files(sorted(examples_dir.glob("*.yaml")))
     assert [str(p) for p in found if p.severity == "error"] == []
+
+
+def test_problems_in_operations_point_at_their_source() -> None:
+    text = """\
+name: ops
+robots:
+  - id: R1
+    joints:
+      3: {min_deg: -10}
+    operations:
+      - source: {emi: data/move.emi}
+      - dwell_s: 0.5
+      - source: {emi: data/move_back.emi}
+"""
+    # Joint 3 goes from 90 to 0 and back: the range -10.. is fine, so narrow it to 80..158.
+    assert check_text(text, "ops.yaml", CORPUS) == []
+    (p,) = check_text(text.replace("min_deg: -10", "min_deg: 80"), "ops.yaml", CORPUS)
+    assert (p.code, p.line, p.field) == ("posture-range", 7, "robots.0.operations.0.source")
+    lr = _loaded_robot(text, CORPUS)
+    last = lr.cycle.trajectory.n_records - 1
+    loaded = model.parse_cell(text, "ops.yaml", CORPUS / "ops.yaml")
+    assert cycles.source_loc(loaded, lr, last) == ("robots", 0, "operations", 2, "source")
+    assert cycles.source_loc(loaded, lr, lr.cycle.operations[1].start + 2) == (
+        "robots", 0, "operations", 1)

@@ -72,23 +72,19 @@ def check_cycles(
 
 
 def source_loc(loaded: model.LoadedCell, lr: LoadedRobot, record: int) -> Loc:
-    """The cell-file location of the source a record of the cycle came from."""
+    """The cell-file location of the source a record of the cycle came from.
+
+    With ``operations`` the cycle has one operation per entry of the list, in order.
+    """
     robot = loaded.cell.robots[lr.index]
     loc: Loc = ("robots", lr.index)
     if robot.source is not None:
         if isinstance(robot.source, model.SamplesSource):
             return (*loc, "source", "samples", min(record, len(robot.source.samples) - 1))
         return (*loc, "source")
-    motions = [k for k, op in enumerate(robot.operations or [])
-               if isinstance(op, model.MotionOperation)]
     ops = lr.cycle.operations
-    for k, op in enumerate(ops):
-        if op.start <= record <= op.stop or k == len(ops) - 1:
-            before = sum(1 for o in ops[: k + 1] if o.kind == "motion")
-            if op.kind == "motion" and before:
-                return (*loc, "operations", motions[before - 1], "source")
-            return (*loc, "operations", k)
-    return (*loc, "operations")
+    k = next((k for k, op in enumerate(ops) if op.start <= record <= op.stop), len(ops) - 1)
+    return (*loc, "operations", k, "source") if ops[k].kind == "motion" else (*loc, "operations", k)
 
 
 def _time(record: int) -> str:

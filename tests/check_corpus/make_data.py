@@ -32,6 +32,8 @@ def main() -> None:
     traj = upright_to_outreached()
     good = emi.dumps(traj)
     (DATA / "move.emi").write_text(good)
+    back = Trajectory.on_grid(traj.positions_deg[::-1])
+    (DATA / "move_back.emi").write_text(emi.dumps(back))
     crc_line = next(line for line in good.splitlines() if line.startswith("CRC"))
     (DATA / "stale_crc.emi").write_text(good.replace(crc_line, "CRC = 12345"))
     lines = good.splitlines()
