@@ -21,13 +21,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cellplan.energy.features import FeatureMatrix, power_features
+from cellplan.energy.features import power_features
 from cellplan.energy.lag import Alignment, align_motions, as_run_index, cross_correlation_lag
 from cellplan.energy.models import PowerModel
 from cellplan.energy.power_trace import FirFilter, PowerTrace
 from cellplan.errors import CellError
 from cellplan.trajectory import Array, Trajectory, split_segments
 
+ALIGN_ROUNDS = 2
 LAMBDAS = (1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1)
 """Ridge weights tried by cross-validation (relative to the scaled normal matrix per sample)."""
 
@@ -86,11 +87,6 @@ def _motions(positions_deg: Array, h: float) -> list[tuple[int, int]]:
     return [(s.start, s.stop) for s in segs if s.kind == "motion"]
 
 
-def _design(positions_deg: Array, fir: FirFilter, h: float) -> tuple[FeatureMatrix, Array]:
-    feats = power_features(positions_deg, h)
-    return feats, fir.apply(feats.values)
-
-
 class _Problem:
     """The trajectory, the trace and the filter, with the design matrix of an alignment."""
 
@@ -115,9 +111,10 @@ class _Problem:
         idx = as_run_index(len(self.q), self.motions, al, self.n_raw)
         if idx is None:
             return None
-        run = self.q[idx]
-        _, a = _design(run, self.fir, self.h)
-        return run, a, idx
+        # Features of the as-run timeline are those of the records it repeats: a standstill has
+        # zero velocity and acceleration whichever record it holds, so no need to recompute them.
+        a = self.fir.apply(self.record_feats.values[idx])
+        return self.q[idx], a, idx
 
     def solve(self, a: Array, lam: float, rows: BoolArray | None = None) -> Array:
         f = self.record_feats
@@ -139,54 +136,69 @@ def fit_power_model(
     """Fit a whole-robot power model on one measured run.
 
     In: the run's postures (12 ms records, degrees), its power trace and the trace's filter.
-    Steps: lag by cross-correlation, refined by least squares (±0.3 s); with ``align``, each
-    motion shifted by up to ``max_shift_s`` (the standstills around it absorb the shift); ridge
-    weight by leave-one-motion-out CV; final fit on everything. Fails with ``CellError`` when the
-    trace is too short or nothing can be aligned.
+    Steps: lag by least squares over ``±max_lag_s`` (seeded by cross-correlation); with
+    ``align``, each motion shifted by up to ``max_shift_s`` (the standstills around it absorb it),
+    shifts kept only if they lower the leave-one-motion-out CV error; ridge weight by the same
+    CV; final fit on everything. ``CellError`` when the trace is too short to align.
     """
     fir = fir or FirFilter()
     prob = _Problem(positions_deg, trace, fir)
     h = prob.h
-    lag0 = cross_correlation_lag(prob.y, prob.q, fir, round(max_lag_s / h), h)
+    max_lag = round(max_lag_s / h)
+    lag0 = cross_correlation_lag(prob.y, prob.q, fir, max_lag, h)
     scan_lam = 1e-4
-    best: tuple[float, Alignment] | None = None
     shifts0 = [0] * len(prob.motions)
-    for lag in range(lag0 - 25, lag0 + 26):
-        al = Alignment(lag, shifts0)
-        d = prob.design(al)
-        if d is None:
-            continue
-        coef = prob.solve(d[1], scan_lam)
-        r = prob.y - d[1] @ coef
-        err = float(r @ r)
-        if best is None or err < best[0]:
-            best = (err, al)
+    scores: dict[int, float] = {}
+
+    def score(lag: int) -> float:
+        if lag not in scores:
+            d = prob.design(Alignment(lag, shifts0))
+            if d is None:
+                scores[lag] = np.inf
+            else:
+                r = prob.y - d[1] @ prob.solve(d[1], scan_lam)
+                scores[lag] = float(r @ r)
+        return scores[lag]
+
+    # The residual of a least-squares fit is the real criterion; the cross-correlation is only a
+    # first guess (a proxy can miss when gravity dominates). Coarse over the range, then fine.
+    hi = max(prob.n_raw - len(prob.q) + max_lag, -max_lag)
+    coarse = [*range(-max_lag, hi + 1, 5), *range(lag0 - 4, lag0 + 5)]
+    best_lag = min(coarse, key=score)
+    best_lag = min(range(best_lag - 4, best_lag + 5), key=score)
+    best = (score(best_lag), Alignment(best_lag, shifts0)) if np.isfinite(score(best_lag)) else None
     if best is None:
         raise CellError("could not line up the power trace with the trajectory",
                         file=trace.source or None)
-    alignment = best[1]
+    alignment = lag_only = best[1]
     d = prob.design(alignment)
     assert d is not None
     r2_lag_only = r_squared(prob.y, d[1] @ prob.solve(d[1], scan_lam))
     if align and prob.motions:
         max_shift = round(max_shift_s / h)
-        for _ in range(2):
+        for _ in range(ALIGN_ROUNDS):
             d = prob.design(alignment)
             assert d is not None
-            coef = prob.solve(d[1], scan_lam)
-            record_power = prob.record_feats.values @ coef
-            alignment = align_motions(prob.y, record_power, prob.motions, alignment, fir,
+            per_motion = np.vstack([prob.record_feats.values @ c
+                                    for c in leave_one_out_coefficients(prob, d[1], d[2],
+                                                                        scan_lam)])
+            alignment = align_motions(prob.y, per_motion, prob.motions, alignment, fir,
                                       max_shift)
-    d = prob.design(alignment)
-    assert d is not None
-    run, a, idx = d
-    cv_by_lambda = {lam: cross_validate(prob, a, idx, lam) for lam in lambdas}
-    lam_best = min(cv_by_lambda, key=lambda k: cv_by_lambda[k]["sse"])
+    # Keep the per-motion shifts only if they predict held-out motions better than one lag.
+    candidates = [alignment] if alignment == lag_only else [lag_only, alignment]
+    scored = []
+    for al in candidates:
+        d = prob.design(al)
+        assert d is not None
+        cvs = {lam: cross_validate(prob, d[1], d[2], lam) for lam in lambdas}
+        lam = min(cvs, key=lambda k: cvs[k]["sse"])
+        scored.append((cvs[lam]["sse"], al, d, lam, cvs[lam]))
+    _, alignment, (run, a, _), lam_best, cv_best = min(scored, key=lambda t: t[0])
     coef = prob.solve(a, lam_best)
     fitted = a @ coef
     model = PowerModel(prob.record_feats.names, coef, h, prob.q.shape[1], fir)
-    quality = _quality(prob, model, fitted, run, alignment, r2_lag_only, lam_best,
-                       cv_by_lambda[lam_best], trace)
+    quality = _quality(prob, model, fitted, run, alignment, r2_lag_only, lam_best, cv_best,
+                       trace)
     model = PowerModel(model.feature_names, coef, h, prob.q.shape[1], fir, quality,
                        {"trace": trace.source, "trace_summary": dict(trace.summary)})
     return PowerFit(model, alignment, fitted, run)
@@ -201,6 +213,25 @@ def _blocks(prob: _Problem, idx: NDArray[np.int64]) -> NDArray[np.int64]:
     return np.asarray(block_of_record[idx[centre]], dtype=np.int64)
 
 
+def leave_one_out_coefficients(
+    prob: _Problem, a: Array, idx: NDArray[np.int64], lam: float
+) -> list[Array]:
+    """Per motion, the coefficients fitted without the trace rows of that motion's block."""
+    blocks = _blocks(prob, idx)
+    out = []
+    for k in range(len(prob.motions)):
+        train = _training_rows(blocks == k, prob.fir.extra_samples // 2)
+        enough = train.sum() >= a.shape[1] * 3
+        out.append(prob.solve(a, lam, train) if enough else prob.solve(a, lam))
+    return out
+
+
+def _training_rows(test: BoolArray, half: int) -> BoolArray:
+    """Rows farther than a filter half-width from every test row."""
+    near = np.convolve(test.astype(float), np.ones(2 * half + 1), mode="same") > 0
+    return np.asarray(~near)
+
+
 def cross_validate(
     prob: _Problem, a: Array, idx: NDArray[np.int64], lam: float
 ) -> dict[str, Any]:
@@ -212,8 +243,7 @@ def cross_validate(
     measured_kj: list[float] = []
     for k in np.unique(blocks):
         test = blocks == k
-        guard = np.convolve(test.astype(float), np.ones(2 * half + 1), mode="same") > 0
-        train = ~guard
+        train = _training_rows(test, half)
         if train.sum() < a.shape[1] * 3:
             continue
         coef = prob.solve(a, lam, train)

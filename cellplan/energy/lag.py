@@ -118,19 +118,23 @@ def align_motions(
 ) -> Alignment:
     """Shift each motion (by at most ``±max_shift_samples``) to best fit the trace.
 
-    ``record_power_w`` is a model's power at every record of the trajectory; the trace is
-    compared with ``fir(record_power_w[as_run_index])`` in the least-squares sense, one motion at
-    a time in order (coordinate descent, ``sweeps`` passes). Dwells absorb the shifts; motions
+    ``record_power_w`` is a model's power at every record of the trajectory, or one row per
+    motion (the power used to place motion ``k``: best a model fitted without motion ``k``, so
+    that a misplaced motion cannot bend the model towards itself); the trace is compared with
+    ``fir(record_power_w[as_run_index])`` in the least-squares sense, one motion at a time in
+    order (coordinate descent, ``sweeps`` passes). Dwells absorb the shifts; motions
     never overlap. A shift changes the prediction only between the neighbouring motions, so each
     candidate is scored on that window alone.
     """
     y = np.asarray(trace_w, dtype=float)
-    p = np.asarray(record_power_w, dtype=float)
+    power = np.asarray(record_power_w, dtype=float)
+    per_motion = power.ndim == 2
     b = fir.coefficients
     n_raw = len(y) - fir.extra_samples
     shifts = list(start.motion_shifts or [0] * len(motions))
     lag = start.lag_samples
     lengths = [stop - begin for begin, stop in motions]
+    n_records = power.shape[-1]
 
     def at(k: int) -> int:
         return lag + motions[k][0] + shifts[k]
@@ -138,7 +142,8 @@ def align_motions(
     for _ in range(sweeps):
         changed = False
         for k, (begin, stop) in enumerate(motions):
-            idx = as_run_index(len(p), motions, Alignment(lag, shifts), n_raw)
+            p = power[k] if per_motion else power
+            idx = as_run_index(n_records, motions, Alignment(lag, shifts), n_raw)
             assert idx is not None
             x = p[idx]
             resid = y - np.convolve(x, b)
