@@ -263,3 +263,15 @@ robots:
     assert cycles.source_loc(loaded, lr, last) == ("robots", 0, "operations", 2, "source")
     assert cycles.source_loc(loaded, lr, lr.cycle.operations[1].start + 2) == (
         "robots", 0, "operations", 1)
+
+
+@pytest.mark.parametrize(("robot", "message"), [
+    ("    source: a.emi\n",
+     "a source must be a mapping with one of the keys 'emi', 'log', 'trace', 'program', 'samples'"),
+    ("    source: {emi: a.emi, log: b.log}\n", "a source has 'emi' and 'log': give only one of"),
+    ("    operations:\n      - {source: {emi: a}, dwell_s: 1}\n",
+     "an operation has 'source' and 'dwell_s': give only one of 'source', 'dwell_s'"),
+])
+def test_union_messages(robot: str, message: str) -> None:
+    (e,) = model.validation_errors(f"name: c\nrobots:\n  - id: R1\n{robot}", "c.yaml")
+    assert message in e.message and e.line in (4, 5)

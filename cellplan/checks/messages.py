@@ -118,15 +118,13 @@ def _narrow_unions(errors: list[Any], done: frozenset[Loc]) -> list[Any]:
     by_branch: dict[str, list[ErrorDetails]] = {}
     for x in inside:
         by_branch.setdefault(str(x["loc"][i]), []).append(x)
-    given = _input_at(inside, i)
-    intended = [
-        b for b in by_branch
-        if isinstance(given, dict) and any(k in given for k in required_keys(MODELS[b]))
-    ]
+    keys = _keys_at(inside, i)
+    intended = [b for b in by_branch
+                if keys is not None and any(k in keys for k in required_keys(MODELS[b]))]
     if len(intended) == 1:
         replacement: list[Any] = list(by_branch[intended[0]])
     else:
-        replacement = [_union_message(union_loc, list(by_branch), given, intended)]
+        replacement = [_union_message(union_loc, list(by_branch), keys, intended)]
     merged: list[Any] = []
     for x in errors:
         if x is inside[0]:
@@ -136,35 +134,42 @@ def _narrow_unions(errors: list[Any], done: frozenset[Loc]) -> list[Any]:
     return _narrow_unions(merged, done | {union_loc})
 
 
-def _input_at(branch_errors: list[ErrorDetails], i: int) -> Any:
-    """The user's value at the union: a 'missing' error carries its mapping as input."""
+def _keys_at(branch_errors: list[ErrorDetails], i: int) -> list[str] | None:
+    """The keys of the user's mapping at the union (None: not a mapping).
+
+    A 'missing' error carries the mapping as its input; without one, every key the mapping has
+    is unknown to some branch, so the 'extra_forbidden' errors name them all.
+    """
+    extra: list[str] = []
     for x in branch_errors:
         if len(x["loc"]) == i + 2 and x["type"] == "missing":
-            return x["input"]
-        if len(x["loc"]) == i + 1:  # the branch itself failed, e.g. not a mapping
-            return x["input"]
-    return None
+            given = x["input"]
+            return [str(k) for k in given] if isinstance(given, dict) else None
+        if len(x["loc"]) == i + 1:  # the member itself failed: not a mapping
+            return None
+        if len(x["loc"]) == i + 2 and x["type"] == "extra_forbidden":
+            extra.append(str(x["loc"][i + 1]))
+    return list(dict.fromkeys(extra))
 
 
 def _union_message(
-    loc: Loc, branches: list[str], given: Any, intended: list[str]
+    loc: Loc, branches: list[str], found_keys: list[str] | None, intended: list[str]
 ) -> dict[str, Any]:
     keys = [k for b in branches for k in required_keys(MODELS[b])[:1]]
     loc = _walk(loc)[1]
     what = _noun(loc)
     valid = ", ".join(f"'{k}'" for k in keys)
+    hint = None
     if len(intended) > 1:
         found = [k for b in intended for k in required_keys(MODELS[b])[:1]]
         text = f"{what} has {' and '.join(repr(k) for k in found)}: give only one of {valid}"
-        return {"_cellplan_message": Message(loc, text), "loc": loc}
-    if not isinstance(given, dict):
+    elif found_keys is None:
         text = f"{what} must be a mapping with one of the keys {valid}"
-        return {"_cellplan_message": Message(loc, text), "loc": loc}
-    found_keys = [str(k) for k in given]
-    text = f"{what} needs one of the keys {valid}"
-    if found_keys:
-        text += f" (found {', '.join(repr(k) for k in found_keys)})"
-    hint = _did_you_mean(found_keys, keys)
+    else:
+        text = f"{what} needs one of the keys {valid}"
+        if found_keys:
+            text += f" (found {', '.join(repr(k) for k in found_keys)})"
+        hint = _did_you_mean(found_keys, keys)
     return {"_cellplan_message": Message(loc, text, hint), "loc": loc}
 
 
