@@ -11,9 +11,11 @@ the currents comes from ``model.TraceColumns`` or, when not given, from the name
 
 The delimiter (tab, ``;``, ``,`` or white space) is sniffed from the header line; with ``;`` a
 decimal comma is accepted. Lines starting with ``#``, ``%`` or ``//`` are comments. The time unit
-is taken from the column name (``[ms]``, ``_ms``, ``(s)``) or, failing that, from the sample
-period (≥ 1 is milliseconds). A trace sampled faster than 12 ms at a whole fraction of it (4 ms,
-6 ms, 1 ms) is decimated to the 12 ms grid. The trace is groomed like a logger file.
+is ``columns.time_unit`` when the cell file gives it, else taken from the column name (``[ms]``,
+``_ms``, ``(s)``) or, failing that, from the sample period (≥ 1 is milliseconds). Currents
+(``CurrAct``) are taken as percent of the joint's maximum current, like the KUKA logger's. A
+trace sampled faster than 12 ms at a whole fraction of it (4, 6, 1 ms) is decimated to the grid.
+The trace is groomed like a logger file.
 """
 
 from __future__ import annotations
