@@ -37,7 +37,8 @@ const isNum = (x) => typeof x === "number" && Number.isFinite(x);
 export function fmt(x, digits = 4) {
   if (!isNum(x)) return "–";
   const abs = Math.abs(x);
-  if (abs !== 0 && (abs >= 1e6 || abs < 1e-3)) return x.toExponential(digits - 1);
+  if (abs < 1e-9) return "0"; // rounding noise of a float, e.g. a path deviation of 4e-19
+  if (abs >= 1e6 || abs < 1e-3) return x.toExponential(digits - 1);
   return x.toLocaleString("en-US", { maximumSignificantDigits: digits });
 }
 

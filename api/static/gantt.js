@@ -10,8 +10,8 @@ export function visitsOf(robot, key = "zone_visits") {
   const raw = robot?.[key];
   const out = [];
   const add = (zone, v) => {
-    const enter = v.enter_s ?? v.t_enter_s ?? v.enter;
-    const leave = v.leave_s ?? v.t_leave_s ?? v.leave;
+    const enter = v.enter_time_s ?? v.enter_s ?? v.enter;
+    const leave = v.leave_time_s ?? v.leave_s ?? v.leave;
     if (isNum(enter) && isNum(leave)) out.push({ zone: String(v.zone ?? zone), enter, leave });
   };
   if (Array.isArray(raw)) raw.forEach((v) => v && add(v.zone, v));

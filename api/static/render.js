@@ -50,18 +50,38 @@ function renderOrders(report) {
   if (!orders.length) {
     return [el("tr", {}, el("td", { colspan: 5 }, "Only one order was possible."))];
   }
+  const original = report.search?.original_order;
   return orders.map((order, i) => {
     const chosen = order.chosen === true || (order.chosen === undefined
       && sameSequence(orderOf(order), report.sequence) && statusClass(order.status) === "ok");
-    const note = order.reason || order.message || order.why || "";
+    const isOriginal = original && sameSequence(orderOf(order), original);
+    // A scored order's reason is the solver's own message; only say why for the others.
+    const why = statusClass(order.status) === "ok" ? "" : order.reason || order.message || "";
+    const tags = [chosen ? el("strong", {}, "chosen") : null,
+      isOriginal ? el("em", {}, "original order") : null].filter(Boolean);
+    const note = [];
+    for (const tag of tags) note.push(tag, " ");
+    if (why) note.push(why);
     return el("tr", { class: chosen ? "chosen" : undefined, "aria-current": chosen ? "true" : undefined },
       el("td", { class: "num" }, String(i + 1)),
       el("td", {}, sequenceText(orderOf(order)) || order.label || "–"),
       el("td", {}, el("span", { class: `status ${statusClass(order.status)}` },
         String(order.status ?? "–"))),
       el("td", { class: "num" }, fmt(order.cost)),
-      el("td", {}, chosen ? el("strong", {}, "chosen") : null, chosen && note ? " " : null, note));
+      el("td", {}, note));
   });
+}
+
+/** How the orders were searched: strategy, counts, whether the best is proven. */
+function searchText(search) {
+  if (!search || typeof search !== "object" || !search.strategy) return "";
+  const parts = [`${search.strategy} search`];
+  if (isNum(search.n_orders)) parts.push(`${search.n_orders} orders`);
+  if (isNum(search.n_scored)) parts.push(`${search.n_scored} solved`);
+  if (isNum(search.n_pruned)) parts.push(`${search.n_pruned} pruned`);
+  if (search.proven === true) parts.push("the chosen order is proven best");
+  else if (isNum(search.gap)) parts.push(`gap to the lower bound ${pct(100 * search.gap)}`);
+  return `${parts.join(", ")}.`;
 }
 
 const sum = (xs) => (Array.isArray(xs) ? xs.reduce((a, b) => a + (isNum(b) ? b : 0), 0) : null);
@@ -213,6 +233,7 @@ export function renderResult(root, jobId, report, job) {
   root.querySelector("#result-summary").textContent = summaryText(report);
   root.querySelector("#chosen-order").replaceChildren(...renderChosen(report));
   root.querySelector("#orders tbody").replaceChildren(...renderOrders(report));
+  root.querySelector("#search-summary").textContent = searchText(report.search);
   renderSavings(report, root.querySelector("#savings"));
   root.querySelector("#gantt").replaceChildren(renderGantt(robotsOf(report), report.cycle_time_s));
   const urls = fileUrls(jobId, report, job);

@@ -6,7 +6,6 @@ Playwright's own browser download is never used: chromium comes from the system.
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import shutil
 import socket
@@ -78,12 +77,9 @@ def clean_env(data_dir: Path) -> dict[str, str]:
 
 
 def server_command(port: int, data_dir: Path) -> list[str]:
-    """``cellplan serve`` (uvicorn on the app factory until the serve command lands)."""
-    if importlib.util.find_spec("cellplan.commands.serve") is not None:
-        return [sys.executable, "-m", "cellplan.cli", "serve", "--host", "127.0.0.1",
-                "--port", str(port), "--data-dir", str(data_dir)]
-    return [sys.executable, "-m", "uvicorn", "--factory", "api.app:app_from_env",
-            "--host", "127.0.0.1", "--port", str(port)]
+    """``cellplan serve`` on loopback, as a user starts it."""
+    return [sys.executable, "-m", "cellplan.cli", "serve", "--host", "127.0.0.1",
+            "--port", str(port), "--data-dir", str(data_dir)]
 
 
 @contextmanager

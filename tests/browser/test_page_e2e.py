@@ -23,12 +23,15 @@ pytestmark = pytest.mark.browser
 JOB_TIMEOUT_MS = 240_000
 
 
-def choose_example(base: str) -> dict[str, Any]:
-    """The available example with the most zones, then robots (the richest result view)."""
+PREFERRED_EXAMPLE = "thesis_two_robots"  # two robots, one shared zone: every part of the view
+
+
+def choose_example(base: str, name: str = PREFERRED_EXAMPLE) -> dict[str, Any]:
+    """An example as the API lists it."""
     examples = httpx.get(f"{base}/api/v1/examples", timeout=10).json()["examples"]
-    usable = [e for e in examples if e.get("available", True)]
-    assert usable, f"the server offers no runnable example: {examples}"
-    return max(usable, key=lambda e: (len(e["zones"]), len(e["robots"]), e["name"]))
+    by_name = {e["name"]: e for e in examples}
+    assert name in by_name, f"the server does not offer {name}: {sorted(by_name)}"
+    return by_name[name]
 
 
 def run_example(page: Any, base: str, example: dict[str, Any]) -> str:
@@ -54,6 +57,7 @@ def saving_text(robot: dict[str, Any]) -> str:
 
 def test_example_job_end_to_end(page: Any, server: str, tmp_path: Path) -> None:
     example = choose_example(server)
+    assert example["zones"] and len(example["robots"]) >= 2, example
     job_id = run_example(page, server, example)
     job = httpx.get(f"{server}/api/v1/jobs/{job_id}", timeout=10).json()
     report = httpx.get(f"{server}/api/v1/jobs/{job_id}/report", timeout=10).json()
@@ -69,13 +73,11 @@ def test_example_job_end_to_end(page: Any, server: str, tmp_path: Path) -> None:
     for zone, robots in report["sequence"].items():
         assert zone in chosen and " → ".join(robots) in chosen
     rows = page.locator("#orders tbody tr")
-    if report["orders"]:
-        assert rows.count() == len(report["orders"])
-        assert page.locator("#orders tr.chosen").count() == 1
-        statuses = [rows.nth(i).locator(".status").inner_text() for i in range(rows.count())]
-        assert statuses == [str(o["status"]) for o in report["orders"]]
-    else:
-        assert "Only one order" in rows.nth(0).inner_text()
+    assert len(report["orders"]) >= 2
+    assert rows.count() == len(report["orders"])
+    assert page.locator("#orders tr.chosen").count() == 1
+    statuses = [rows.nth(i).locator(".status").inner_text() for i in range(rows.count())]
+    assert statuses == [str(o["status"]) for o in report["orders"]]
 
     # Savings per robot, as report.json computes them.
     for robot_id, robot in report["robots"].items():
@@ -85,6 +87,7 @@ def test_example_job_end_to_end(page: Any, server: str, tmp_path: Path) -> None:
     # The zone Gantt has one bar per visit (original and optimised).
     visits = sum(len(r.get("zone_visits") or []) + len(r.get("zone_visits_original") or [])
                  for r in report["robots"].values())
+    assert visits >= 2
     assert page.locator("#gantt rect.gantt-bar").count() == visits
 
     # Every PNG the job wrote is shown and has loaded.
@@ -133,7 +136,7 @@ def test_invalid_upload_shows_the_problem(page: Any, server: str) -> None:
 
 def test_polling_when_events_are_blocked(page: Any, server: str) -> None:
     page.route(re.compile(r".*/events$"), lambda route: route.abort())
-    example = choose_example(server)
+    example = choose_example(server, "joint1_rotation_90")  # one robot, solved in a second
     job_id = run_example(page, server, example)
     assert page.locator("#savings tbody tr").count() == len(example["robots"])
     assert httpx.get(f"{server}/api/v1/jobs/{job_id}", timeout=10).json()["status"] == "succeeded"

@@ -110,6 +110,9 @@ def check_result_view(page: Any) -> None:
     rows = page.locator("#orders tbody tr")
     assert rows.count() == 4
     assert "chosen" in rows.nth(0).inner_text()
+    assert "Solve_Succeeded" not in rows.nth(0).inner_text()
+    assert "original order" in rows.nth(1).inner_text()
+    assert "proven best" in page.inner_text("#search-summary")
     assert page.locator("#orders tr.chosen").count() == 1
     assert "deadlock" in rows.nth(3).inner_text()
     savings = page.locator("#savings tbody tr[data-robot=R1]").inner_text()
