@@ -35,6 +35,7 @@ from cellplan.errors import CellError
 
 __all__ = [
     "DEFAULT_DASK_PORT",
+    "SINGLE_THREAD_ENV",
     "CellExecutor",
     "DaskExecutor",
     "ExecutorSpec",
@@ -125,8 +126,23 @@ class CellExecutor(cf.Executor):
         raise NotImplementedError
 
 
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+"""Set in every local worker before the solver loads (values already set are kept), as a Dask
+nanny does for its workers: one solve per process, one thread per solve. W processes do not
+start W x CPUs BLAS threads, and the local pool computes exactly what a Dask worker computes."""
+
+
+def _init_local_worker() -> None:
+    for name, value in SINGLE_THREAD_ENV.items():
+        os.environ.setdefault(name, value)
+
+
 class LocalExecutor(cf.ProcessPoolExecutor, CellExecutor):
-    """A process pool of spawned workers on this machine (the default executor)."""
+    """A process pool of spawned workers on this machine (the default executor).
+
+    Each worker starts single-threaded (``SINGLE_THREAD_ENV``) and imports the solver on its
+    first task.
+    """
 
     def __init__(self, max_workers: int | None = None) -> None:
         workers = max_workers if max_workers is not None else _usable_cpus()
@@ -136,7 +152,11 @@ class LocalExecutor(cf.ProcessPoolExecutor, CellExecutor):
                 field=_FIELD,
                 hint=_FORMS,
             )
-        super().__init__(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        super().__init__(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_local_worker,
+        )
         self._worker_count = workers
 
     @property

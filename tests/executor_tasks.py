@@ -19,6 +19,11 @@ def parent_state() -> str | None:
     return PARENT_STATE
 
 
+def env_var(name: str) -> str | None:
+    """The worker's value of environment variable ``name``."""
+    return os.environ.get(name)
+
+
 def burn_cpu(seed: int, rounds: int = 20_000) -> float:
     """A deterministic CPU-bound float computation (a logistic-map walk); same bits everywhere."""
     x = (seed % 97 + 1) / 100.0

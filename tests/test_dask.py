@@ -26,7 +26,7 @@ pytest.importorskip("distributed")
 from executor_tasks import burn_cpu, echo_kwargs, marked_sleep, starts_of
 
 from cellplan.errors import CellError
-from cellplan.executors import DaskExecutor, executor_from_spec
+from cellplan.executors import SINGLE_THREAD_ENV, DaskExecutor, executor_from_spec
 
 TESTS_DIR = Path(__file__).resolve().parent
 DASK = Path(sys.executable).parent / "dask"
@@ -55,6 +55,7 @@ class LoopbackCluster:
         # workers unpickle test functions by reference: let them import tests/executor_tasks.py
         paths = [str(TESTS_DIR), str(TESTS_DIR.parent), env.get("PYTHONPATH", "")]
         env["PYTHONPATH"] = os.pathsep.join(p for p in paths if p)
+        env.update(SINGLE_THREAD_ENV)  # what a nanny would set for its worker
         self.env = env
         self.logs: list[Path] = []
         self.scheduler = self._start(

@@ -75,6 +75,8 @@ def test_local_pool_spawns_and_matches_a_plain_loop() -> None:
         # inherit this process's memory
         executor_tasks.PARENT_STATE = "set in the test process"
         assert ex.submit(executor_tasks.parent_state).result() is None
+        # one BLAS thread per worker process, as on a Dask worker started by a nanny
+        assert ex.submit(executor_tasks.env_var, "OPENBLAS_NUM_THREADS").result() == "1"
         results = list(ex.map(burn_cpu, seeds))
         futures = [ex.submit(burn_cpu, s, rounds=1000) for s in seeds]
         single = [f.result() for f in futures]
