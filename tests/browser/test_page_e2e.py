@@ -34,13 +34,28 @@ def choose_example(base: str, name: str = PREFERRED_EXAMPLE) -> dict[str, Any]:
     return by_name[name]
 
 
-def run_example(page: Any, base: str, example: dict[str, Any]) -> str:
-    """Pick ``example`` on the page, submit it, wait for the result; the job id."""
+# Records every text the progress bar announces (aria-valuetext), to see it move.
+RECORD_PROGRESS = """() => {
+  window.progressSeen = [];
+  const bar = document.querySelector('#job-progress');
+  new MutationObserver(() => window.progressSeen.push(bar.getAttribute('aria-valuetext')))
+    .observe(bar, {attributes: true, attributeFilter: ['aria-valuetext']});
+}"""
+
+
+def start_example(page: Any, base: str, example: dict[str, Any]) -> None:
+    """Open the page, pick ``example`` and submit it."""
     page.goto(f"{base}/")
+    page.evaluate(RECORD_PROGRESS)
     page.wait_for_selector(f"#example option[value='{example['name']}']", state="attached")
     page.select_option("#example", example["name"])
     page.click("#submit-button")
     page.wait_for_selector("#job:not([hidden])")
+
+
+def run_example(page: Any, base: str, example: dict[str, Any]) -> str:
+    """Pick ``example`` on the page, submit it, wait for the result; the job id."""
+    start_example(page, base, example)
     page.wait_for_selector("#job[data-status=succeeded], #problem:not([hidden])",
                            timeout=JOB_TIMEOUT_MS)
     assert page.is_hidden("#problem"), page.inner_text("#problem")
@@ -67,6 +82,8 @@ def test_example_job_end_to_end(page: Any, server: str, tmp_path: Path) -> None:
     bar = page.locator("#job-progress")
     assert bar.get_attribute("value") == bar.get_attribute("max")
     assert "succeeded" in (bar.get_attribute("aria-valuetext") or "")
+    seen = page.evaluate("window.progressSeen")
+    assert any(text.startswith("running") for text in seen), seen
 
     # The chosen order and the table of every order considered.
     chosen = page.inner_text("#chosen-order")
@@ -140,3 +157,16 @@ def test_polling_when_events_are_blocked(page: Any, server: str) -> None:
     job_id = run_example(page, server, example)
     assert page.locator("#savings tbody tr").count() == len(example["robots"])
     assert httpx.get(f"{server}/api/v1/jobs/{job_id}", timeout=10).json()["status"] == "succeeded"
+
+
+def test_cancel_a_running_job(page: Any, server: str) -> None:
+    example = choose_example(server, "three_robots_two_zones")  # several seconds of solving
+    start_example(page, server, example)
+    page.wait_for_selector("#job[data-status=running]", timeout=JOB_TIMEOUT_MS)
+    job_id = page.inner_text("#job-id")
+    page.click("#cancel-button")
+    page.wait_for_selector("#job[data-status=cancelled]", timeout=60_000)
+    assert page.is_hidden("#result") and page.is_hidden("#cancel-button")
+    assert "cancelled" in page.inner_text("#job-phase")
+    job = httpx.get(f"{server}/api/v1/jobs/{job_id}", timeout=10).json()
+    assert job["status"] == "cancelled"

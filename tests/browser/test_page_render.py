@@ -193,3 +193,22 @@ def test_failed_job_shows_its_error(page: Any) -> None:
     assert page.inner_text("#problem-title") == "No order can be planned"
     assert "robots.0.joints.1" in page.inner_text("#problem-list")
     assert page.is_hidden("#result")
+
+
+def test_controls_are_labelled(page: Any) -> None:
+    """Every form control has a label; the progress bar is labelled and described."""
+    stream = sse(job("running", 1, 4, "sequencing"), job("succeeded", 4, 4, "done"))
+    serve(page, result_api(lambda r: r.fulfill(body=stream, content_type="text/event-stream")))
+    page.goto(f"{ORIGIN}/")
+    unlabelled = page.eval_on_selector_all(
+        "input, select, progress",
+        "nodes => nodes.filter(n => n.labels.length === 0).map(n => n.id || n.outerHTML)")
+    assert unlabelled == []
+    assert page.get_attribute("#job-progress", "aria-describedby") == "job-phase"
+    assert page.get_attribute("#job-phase", "aria-live") == "polite"
+    page.wait_for_selector("#example option[value=two_robots]", state="attached")
+    page.click("#submit-button")
+    page.wait_for_selector("#result:not([hidden])")
+    assert page.locator("#savings thead th[scope=col]").count() >= 5
+    assert page.locator("#gantt svg[role=img] title").count() >= 1
+    assert page.eval_on_selector_all("#plots img", "imgs => imgs.every(i => i.alt.length > 0)")
