@@ -29,7 +29,7 @@ PREFERRED_EXAMPLE = "thesis_two_robots"  # two robots, one shared zone: every pa
 def choose_example(base: str, name: str = PREFERRED_EXAMPLE) -> dict[str, Any]:
     """An example as the API lists it."""
     examples = httpx.get(f"{base}/api/v1/examples", timeout=10).json()["examples"]
-    by_name = {e["name"]: e for e in examples}
+    by_name: dict[str, dict[str, Any]] = {e["name"]: e for e in examples}
     assert name in by_name, f"the server does not offer {name}: {sorted(by_name)}"
     return by_name[name]
 
