@@ -46,7 +46,7 @@ def register(sub: Any) -> None:
     f.add_argument("--resistance-ohm", default=None,
                    help="--log: winding resistance per joint, comma-separated (gives kJ)")
     f.add_argument("--back-emf", default=None,
-                   help="--log: back-EMF constant per joint in V·s/rad, joint side, comma-separated")
+                   help="--log: back-EMF constant per joint, V·s/rad at the joint, comma-separated")
     f.add_argument("--json", action="store_true", help="print the fit quality as JSON")
     f.set_defaults(func=run_fit)
 
