@@ -86,15 +86,25 @@ def find_deadlock(
     except nx.NetworkXNoCycle:
         return None
     events: list[Event] = [e[0] for e in edges]
-    robots = {ev[0][0] for ev in events}
     kind: Literal["deadlock", "contradicts visit order"] = (
-        "contradicts visit order" if len(robots) == 1 else "deadlock"
+        "contradicts visit order" if _against_own_order(order) else "deadlock"
     )
     # Start the cycle at a zone edge's tail so it reads "X leaves ... -> Y enters ...".
     start = next((i for i, (a, b) in enumerate(edges) if a[1] == "leave" and b[1] == "enter"
                   and a[0][0] != b[0][0]), 0)
     events = events[start:] + events[:start]
     return Deadlock(kind, tuple(event_label(e) for e in events))
+
+
+def _against_own_order(order: ZoneOrder) -> bool:
+    """Does some zone list a robot's later visit before its earlier one?"""
+    for _, keys in order.zones:
+        last: dict[str, int] = {}
+        for robot, _, k in keys:
+            if k < last.get(robot, -1):
+                return True
+            last[robot] = k
+    return False
 
 
 __all__ = ["Deadlock", "Event", "event_label", "find_deadlock", "precedence_graph", "robot_graph"]

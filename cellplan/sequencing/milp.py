@@ -10,6 +10,7 @@ excluding the answer with a no-good cut and solving again lists orders by increa
 from __future__ import annotations
 
 import itertools
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -42,11 +43,11 @@ def _silence_highs_banner() -> None:
     global _BANNER_DONE
     if _BANNER_DONE:
         return
+    import importlib
     import os
     import sys
 
-    import highspy
-
+    highspy: Any = importlib.import_module("highspy")
     sys.stdout.flush()
     saved = os.dup(1)
     null = os.open(os.devnull, os.O_WRONLY)
@@ -246,7 +247,9 @@ def exact_surrogate(
     moving = np.flatnonzero(coef > 0)
     obj = cp.sum(cp.multiply(coef[moving], cp.power(t_var[moving], -3))) if len(moving) else 0.0
     prob = cp.Problem(cp.Minimize(obj), cons)
-    prob.solve(solver=cp.CLARABEL)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": status says so
+        prob.solve(solver=cp.CLARABEL)
     if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or t_var.value is None:
         return None
     durations = np.maximum(np.asarray(t_var.value, dtype=float), 0.0)
