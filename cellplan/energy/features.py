@@ -23,7 +23,9 @@ differences on the 12 ms grid with the robot at rest before and after.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -70,44 +72,56 @@ def power_features(positions_deg: Array, h: float = H_S) -> FeatureMatrix:
     power is ``values @ coefficients``. Joints 2 and 3 (if present) give the gravity terms.
     """
     r, vel, acc = kinematics(positions_deg, h)
-    cols: list[Array] = []
-    names: list[str] = []
-    bounds: list[tuple[float, float]] = []
+    cols = power_columns(r, vel, acc, np.abs, lambda c: c)
+    values = np.column_stack([c for _, c, _ in cols]) if cols else np.zeros((len(r), 0))
+    return FeatureMatrix(
+        values,
+        [n for n, _, _ in cols],
+        np.array([b[0] for _, _, b in cols]),
+        np.array([b[1] for _, _, b in cols]),
+    )
 
-    def add(name: str, col: Array, bound: tuple[float, float]) -> None:
-        names.append(name)
-        cols.append(col)
-        bounds.append(bound)
+
+def power_columns(
+    r: Array, vel: Any, acc: Any, abs_fn: Callable[[Any], Any], const: Callable[[Array], Any]
+) -> list[tuple[str, Any, tuple[float, float]]]:
+    """The power regressors as ``(name, column, bounds)``, for numpy or symbolic (CasADi) input.
+
+    ``r`` are the postures in rad (numbers: the path is fixed); ``vel`` and ``acc`` (rad/s,
+    rad/s²) may be symbolic matrices with the same rows. ``abs_fn`` is the absolute value to use
+    (a smooth one for a solver), ``const`` turns a numpy column into the symbolic type.
+    """
+    out: list[tuple[str, Any, tuple[float, float]]] = []
+
+    def add(name: str, col: Any, bound: tuple[float, float]) -> None:
+        out.append((name, col, bound))
 
     for j in range(r.shape[1]):
         n = j + 1
         add(f"acc{n}*vel{n}", acc[:, j] * vel[:, j], NONNEG)
         add(f"acc{n}^2", acc[:, j] ** 2, NONNEG)
         add(f"vel{n}^2", vel[:, j] ** 2, NONNEG)
-        add(f"|vel{n}|", np.abs(vel[:, j]), NONNEG)
+        add(f"|vel{n}|", abs_fn(vel[:, j]), NONNEG)
     if r.shape[1] >= 3:
         q2 = r[:, 1]
         q23 = r[:, 1] + r[:, 2]
         w2 = vel[:, 1]
         w23 = vel[:, 1] + vel[:, 2]
-        add("d/dt sin(q2)", np.cos(q2) * w2, FREE)
-        add("d/dt cos(q2)", -np.sin(q2) * w2, FREE)
-        add("d/dt sin(q2+q3)", np.cos(q23) * w23, FREE)
-        add("d/dt cos(q2+q3)", -np.sin(q23) * w23, FREE)
-    add("holding", np.ones(len(r)), NONNEG)
+        add("d/dt sin(q2)", const(np.cos(q2)) * w2, FREE)
+        add("d/dt cos(q2)", const(-np.sin(q2)) * w2, FREE)
+        add("d/dt sin(q2+q3)", const(np.cos(q23)) * w23, FREE)
+        add("d/dt cos(q2+q3)", const(-np.sin(q23)) * w23, FREE)
+    add("holding", const(np.ones(len(r))), NONNEG)
     if r.shape[1] >= 3:
         c2, s23 = _posture_terms(r)
-        add("holding cos²(q2)", c2**2, NONNEG)
-        add("holding cos(q2)·sin(q2+q3)", c2 * s23, FREE)
-        add("holding sin²(q2+q3)", s23**2, NONNEG)
+        add("holding cos²(q2)", const(c2**2), NONNEG)
+        add("holding cos(q2)·sin(q2+q3)", const(c2 * s23), FREE)
+        add("holding sin²(q2+q3)", const(s23**2), NONNEG)
         av1 = acc[:, 0] * vel[:, 0]
-        add("acc1*vel1·cos²(q2)", av1 * c2**2, NONNEG)
-        add("acc1*vel1·cos(q2)·sin(q2+q3)", av1 * c2 * s23, FREE)
-        add("acc1*vel1·sin²(q2+q3)", av1 * s23**2, NONNEG)
-    values = np.column_stack(cols) if cols else np.zeros((len(r), 0))
-    lower = np.array([b[0] for b in bounds])
-    upper = np.array([b[1] for b in bounds])
-    return FeatureMatrix(values, names, lower, upper)
+        add("acc1*vel1·cos²(q2)", av1 * const(c2**2), NONNEG)
+        add("acc1*vel1·cos(q2)·sin(q2+q3)", av1 * const(c2 * s23), FREE)
+        add("acc1*vel1·sin²(q2+q3)", av1 * const(s23**2), NONNEG)
+    return out
 
 
 def current_features(positions_deg: Array, joint: int, h: float = H_S) -> FeatureMatrix:
