@@ -1,24 +1,13 @@
-"""Fixtures of the service tests: a service on a temporary data directory, driven by httpx."""
+"""Fixtures of the service tests (helpers in tests/api/helpers.py)."""
 
 from __future__ import annotations
 
-import asyncio
-import time
-from collections.abc import AsyncIterator, Callable
-from contextlib import asynccontextmanager
 from pathlib import Path
-from typing import Any
 
-import httpx
 import pytest
 
-from api.app import create_app
 from api.settings import REPO_EXAMPLES, Settings
-from cellplan import model, sources
-from cellplan.io import emi
-
-EXAMPLE = "joint1_rotation_90"
-TERMINAL = {"succeeded", "failed", "cancelled"}
+from tests.api.helpers import Serve, serve
 
 
 @pytest.fixture
@@ -32,66 +21,6 @@ def settings(tmp_path: Path) -> Settings:
                     poll_interval_s=0.05, events_max_s=20, workers=2)
 
 
-@asynccontextmanager
-async def serve(settings: Settings, run_workers: bool = True,
-                headers: dict[str, str] | None = None) -> AsyncIterator[httpx.AsyncClient]:
-    app = create_app(settings, run_workers=run_workers)
-    async with app.router.lifespan_context(app):
-        transport = httpx.ASGITransport(app=app)
-        async with httpx.AsyncClient(transport=transport, base_url="http://test",
-                                     headers=headers) as client:
-            client.app = app  # type: ignore[attr-defined]
-            yield client
-
-
-Serve = Callable[..., Any]
-
-
 @pytest.fixture
 def make_client() -> Serve:
     return serve
-
-
-async def wait_for(client: httpx.AsyncClient, job_id: str, timeout_s: float = 120,
-                   until: set[str] | None = None) -> dict[str, Any]:
-    """Poll the job until its status is in ``until`` (default: finished)."""
-    until = until or TERMINAL
-    deadline = time.monotonic() + timeout_s
-    while True:
-        r = await client.get(f"/api/v1/jobs/{job_id}")
-        assert r.status_code == 200, r.text
-        job: dict[str, Any] = r.json()
-        if job["status"] in until:
-            return job
-        assert time.monotonic() < deadline, f"job still {job['status']} after {timeout_s} s"
-        await asyncio.sleep(0.05)
-
-
-def example_cycle_emi() -> str:
-    """A real EMI file: the KR30 joint-1 PTP rotation of the thesis example, 12 ms records."""
-    loaded = model.load_cell(REPO_EXAMPLES / f"{EXAMPLE}.yaml")
-    return emi.dumps(sources.load_cycle(loaded, 0).trajectory)
-
-
-CELL_WITH_EMI = """\
-name: uploaded
-cycle_time_s: 1.224
-robots:
-  - id: R1
-    model: KR30-3
-    source: {emi: data/R1.emi}
-"""
-
-
-def problem_of(r: httpx.Response, status: int) -> dict[str, Any]:
-    """The response's problem document, checked to be RFC 9457 with ``status``."""
-    assert r.status_code == status, r.text
-    assert r.headers["content-type"].startswith("application/problem+json"), r.headers
-    body: dict[str, Any] = r.json()
-    assert body["status"] == status and body["title"] and body["type"].startswith("https://")
-    return body
-
-
-def with_(settings: Settings, **changes: Any) -> Settings:
-    """``settings`` with some fields changed, validated like the environment would be."""
-    return Settings.model_validate({**settings.model_dump(), **changes})

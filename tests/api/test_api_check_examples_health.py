@@ -6,7 +6,7 @@ import pytest
 
 from api.settings import REPO_EXAMPLES, Settings, UnsafeBindError, check_bind
 from cellplan.cli import main
-from tests.api.conftest import (
+from tests.api.helpers import (
     CELL_WITH_EMI,
     EXAMPLE,
     Serve,

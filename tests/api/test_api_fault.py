@@ -14,8 +14,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.api.conftest import CELL_WITH_EMI, example_cycle_emi
-from tests.api.test_schemathesis import free_port
+from tests.api.helpers import CELL_WITH_EMI, example_cycle_emi, free_port
 
 pytestmark = pytest.mark.slow
 N_JOBS = 6

@@ -11,7 +11,7 @@ import pytest
 
 from api.settings import Settings
 from cellplan.io import emi
-from tests.api.conftest import (
+from tests.api.helpers import (
     CELL_WITH_EMI,
     Serve,
     example_cycle_emi,

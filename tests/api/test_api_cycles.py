@@ -9,7 +9,7 @@ import pytest
 from api.settings import Settings
 from cellplan import model, sources
 from cellplan.io import logger
-from tests.api.conftest import EXAMPLE, Serve, example_cycle_emi, problem_of, wait_for
+from tests.api.helpers import EXAMPLE, Serve, example_cycle_emi, problem_of, wait_for
 
 pytestmark = pytest.mark.anyio
 AREUS = Path(__file__).resolve().parents[3] / "shared" / "data" / "areus"
