@@ -100,7 +100,7 @@ def test_milp_search_equals_exhaustive_search_on_random_small_cells(seed: int) -
 
 def records_of(times_s: np.ndarray, positions_deg: np.ndarray, end_s: float) -> np.ndarray:
     """12 ms records of a timed path (straight between postures, held after the end)."""
-    grid = np.arange(int(round(end_s / H_S)) + 1) * H_S
+    grid = np.arange(round(end_s / H_S) + 1) * H_S
     t = np.maximum.accumulate(times_s)
     idx = np.arange(len(t), dtype=float)
     # times may repeat at dwells; interpolate the posture index over time
