@@ -1,0 +1,81 @@
+"""The fitted energy model as a re-timing objective (the thesis's fourth criterion, issue 6).
+
+The NLP of ``nlp.py`` has, for every free motion, the step velocities ``v_m`` and knot
+accelerations ``acc_k`` as CasADi expressions of its variables, and the time weight of each knot
+``width_k = (dt_{k−1} + dt_k) / 2``. The path is fixed, so the postures at the knots are numbers.
+The predicted energy of the motion is then ``Σ_k P(θ_k, v_k, acc_k) · width_k`` with ``P`` the
+power model of ``cellplan.energy``; a dwell of duration ``d`` at posture ``θ`` costs
+``P(θ, 0, 0) · d``. The energy objective replaces the acceleration cost term by term; limits,
+budget and zone constraints stay as they are.
+
+``|vel|`` (Coulomb friction) is smoothed as ``sqrt(v² + ε²)`` (ε = 0.01 rad/s) so that IPOPT gets
+continuous derivatives; at 12 ms records the difference to ``|v|`` is below 0.01 rad/s per joint.
+The holding constant multiplies the total time, fixed by the budget, so it only shifts the
+objective; posture-dependent holding rewards spending the time where holding is cheap.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cellplan.energy.features import power_columns
+from cellplan.energy.models import PowerModel
+from cellplan.trajectory import Array
+
+SMOOTH_ABS_RAD_S = 0.01
+DEG = np.pi / 180.0
+
+
+def knot_velocity(step_velocity: Any) -> Any:
+    """Knot velocities (deg/s) from step velocities: mean of the two neighbours, rest at ends."""
+    import casadi as ca
+
+    zero = ca.DM.zeros(1, step_velocity.shape[1])
+    vp = ca.vertcat(zero, step_velocity, zero)
+    return (vp[:-1, :] + vp[1:, :]) / 2
+
+
+def energy_objective(
+    model: PowerModel,
+    knot_positions_deg: Array,
+    knot_velocity_deg_s: Any,
+    knot_acceleration_deg_s2: Any,
+    width_s: Any,
+) -> Any:
+    """Predicted energy (J) of one motion as a CasADi expression.
+
+    In: the model, the postures at the knots ``(K, joints)`` in degrees (numbers), the knot
+    velocities and accelerations ``(K, joints)`` in degree units and the knot time weights
+    ``(K, 1)`` in s (CasADi expressions). Fails with ``ValueError`` on a joint-count mismatch.
+    """
+    import casadi as ca
+
+    q = np.asarray(knot_positions_deg, dtype=float)
+    if q.shape[1] != model.n_joints:
+        raise ValueError(f"the model is for {model.n_joints} joints, the path has {q.shape[1]}")
+    vel = knot_velocity_deg_s * DEG
+    acc = knot_acceleration_deg_s2 * DEG
+    cols = power_columns(
+        np.radians(q), vel, acc, lambda v: ca.sqrt(v**2 + SMOOTH_ABS_RAD_S**2),
+        lambda c: ca.DM(np.asarray(c, dtype=float).reshape(-1, 1)),
+    )
+    names = [n for n, _, _ in cols]
+    if names != model.feature_names:
+        raise ValueError("the model's features do not match this version of cellplan")
+    power: Any = 0
+    for (_, col, _), coef in zip(cols, model.coefficients, strict=True):
+        if coef != 0.0:
+            power = power + float(coef) * col
+    return ca.sum1(power * width_s)
+
+
+def dwell_energy(model: PowerModel, posture_deg: Array, duration_s: Any) -> Any:
+    """Holding energy (J) of a standstill at ``posture_deg`` lasting ``duration_s``."""
+    q = np.asarray(posture_deg, dtype=float).reshape(1, -1)
+    zeros = np.zeros_like(q)
+    cols = power_columns(np.radians(q), zeros, zeros, np.abs, lambda c: c)
+    holding = float(sum(float(c[0]) * k for (_, c, _), k in
+                        zip(cols, model.coefficients, strict=True)))
+    return holding * duration_s
