@@ -152,6 +152,7 @@ def plan(
         sequence=extra.get("sequence", {}),
         orders=extra.get("orders", []),
         search=extra.get("search", {}),
+        mode_costs=extra.get("mode_costs", {}),
         timings={
             "load_s": t1 - t0,
             "build_s": result.build_s,
@@ -344,6 +345,7 @@ def report(p: Plan) -> dict[str, Any]:
         "sequence": p.sequence,
         "orders": p.orders,
         "search": p.search,
+        "mode_costs": p.mode_costs,
         "robots": {r.robot_id: robot_report(r) for r in p.robots},
         "timings": p.timings,
     }
