@@ -30,8 +30,8 @@ zones: []
 
 
 def move_emi(path: Path) -> Path:
-    """Joint 1 from -180 to -70 deg in 1.5 s (minimum-jerk profile), at rest before and after."""
-    tau = np.linspace(0.0, 1.0, 126)
+    """Joint 1 from -180 to -70 deg in 2 s (minimum-jerk profile), at rest before and after."""
+    tau = np.linspace(0.0, 1.0, 168)
     s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
     q = np.tile([-180.0, -90.0, 90.0, 0.0, -90.0, 0.0], (len(s) + 10, 1))
     q[5:-5, 0] = -180.0 + 110.0 * s
