@@ -12,6 +12,12 @@ budget and zone constraints stay as they are.
 continuous derivatives; at 12 ms records the difference to ``|v|`` is below 0.01 rad/s per joint.
 The holding constant multiplies the total time, fixed by the budget, so it only shifts the
 objective; posture-dependent holding rewards spending the time where holding is cheap.
+
+Energy alone is a poor NLP objective: its inertial and gravity terms are linear in velocity and
+cancel over a motion, so it is far from convex and IPOPT wanders (on R30 it reported the problem
+infeasible, or the records then broke the jerk limit). Blend in the acceleration cost with
+``blend_weight``: at a 10 % share at the start point, R30 solved (status OK, limits and path
+kept) and the predicted energy fell from 60.2 kJ (acceleration objective) to 57.9 kJ.
 """
 
 from __future__ import annotations
@@ -79,3 +85,16 @@ def dwell_energy(model: PowerModel, posture_deg: Array, duration_s: Any) -> Any:
     holding = float(sum(float(c[0]) * k for (_, c, _), k in
                         zip(cols, model.coefficients, strict=True)))
     return holding * duration_s
+
+
+ACCELERATION_SHARE = 0.1
+"""Share of the acceleration cost in the blended objective at the starting point."""
+
+
+def blend_weight(energy_at_x0: float, acceleration_cost_at_x0: float,
+                 share: float = ACCELERATION_SHARE) -> float:
+    """``μ`` for ``energy + μ·acceleration_cost`` so that the second term is ``share`` of the
+    first at the starting point (both evaluated there, in J and (deg/s²)²·s)."""
+    if acceleration_cost_at_x0 <= 0 or not np.isfinite(acceleration_cost_at_x0):
+        return 0.0
+    return share * abs(energy_at_x0) / acceleration_cost_at_x0
