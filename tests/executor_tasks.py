@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 PARENT_STATE: str | None = None
 """Set by a test in its own process; a spawned worker starts from the module's default."""
@@ -57,3 +58,40 @@ def starts_of(marker_dir: str, name: str) -> list[int]:
     if not path.exists():
         return []
     return [int(line) for line in path.read_text().split()]
+
+
+def search_inputs(cell: Path) -> tuple[Any, list[Any], float]:
+    """(base cell problem without zone constraints, shared zone visits, zone margin in s) of a
+    cell file, built the way ``sequencing.plan_zones`` builds them, for ``sequencing.search``."""
+    import dataclasses
+
+    from cellplan import load_cell, zones
+    from cellplan.plan import cycle_time_of, robot_problems
+    from cellplan.retime.problem import CellProblem
+    from cellplan.sequencing.pipeline import cycle_visits
+
+    loaded = load_cell(cell)
+    cycles, problems = robot_problems(loaded)
+    visits = cycle_visits(cycles, loaded.cell.zones)
+    robots = [
+        dataclasses.replace(p, operations=zones.classify_dwells(p.operations, visits[p.robot_id]))
+        for p in problems
+    ]
+    opts = loaded.cell.options
+    base = CellProblem(
+        robots, cycle_time_of(loaded, cycles), [], opts.mode, opts.solver_time_limit_s
+    )
+    shared = zones.shared_visits([v for vs in visits.values() for v in vs])
+    return base, shared, opts.zone_margin_s
+
+
+def same_result(a: Any, b: Any) -> bool:
+    """Two ``RetimeResult`` with the same status, cost and posture times, bit for bit."""
+    import math
+
+    import numpy as np
+
+    same_cost = a.cost == b.cost or (math.isnan(a.cost) and math.isnan(b.cost))
+    if a.status != b.status or not same_cost or a.timings.keys() != b.timings.keys():
+        return False
+    return all(np.array_equal(a.timings[k], b.timings[k]) for k in a.timings)

@@ -19,16 +19,25 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 pytest.importorskip("distributed")
 
-from executor_tasks import burn_cpu, echo_kwargs, marked_sleep, starts_of
+from executor_tasks import (
+    burn_cpu,
+    echo_kwargs,
+    marked_sleep,
+    same_result,
+    search_inputs,
+    starts_of,
+)
 
 from cellplan.errors import CellError
 from cellplan.executors import SINGLE_THREAD_ENV, DaskExecutor, executor_from_spec
 
 TESTS_DIR = Path(__file__).resolve().parent
+CELLS = TESTS_DIR.parent / "examples" / "cells"
 DASK = Path(sys.executable).parent / "dask"
 pytestmark = pytest.mark.skipif(
     not DASK.exists() and shutil.which("dask") is None, reason="no dask command line"
@@ -110,15 +119,17 @@ class LoopbackCluster:
         raise RuntimeError(f"the Dask cluster did not come up with {n} workers\n{logs}")
 
     def stop(self) -> None:
-        for proc in [*self.workers, self.scheduler]:
-            if proc.poll() is None:
-                proc.terminate()
-        for proc in [*self.workers, self.scheduler]:
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        """Workers first (they say goodbye to a live scheduler), then the scheduler."""
+        for group in (self.workers, [self.scheduler]):
+            for proc in group:
+                if proc.poll() is None:
+                    proc.terminate()
+            for proc in group:
+                try:
+                    proc.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
 
 
 def _worker_count(dask_scheduler: Any) -> int:
@@ -164,6 +175,82 @@ def test_dask_results_equal_the_local_pool(cluster: LoopbackCluster) -> None:
     assert echoed == {"key": "k", "workers": 2, "pure": True}
     assert ran_on <= cluster.worker_pids()  # ran on the cluster, not here
     assert os.getpid() not in ran_on
+
+
+def _search_on(spec: str, cell: Path) -> Any:
+    from cellplan.sequencing import search
+
+    base, shared, margin_s = search_inputs(cell)
+    with executor_from_spec(spec) as ex:
+        # every order scored on the executor, none inline
+        return search(base, shared, margin_s=margin_s, executor=ex, strategy="exhaustive",
+                      inline_below=0)  # fmt: skip
+
+
+def _assert_same_search(local: Any, remote: Any) -> None:
+    assert remote.n_scored == local.n_scored > 0
+    assert [c.order.label for c in remote.candidates] == [c.order.label for c in local.candidates]
+    assert [c.status for c in remote.candidates] == [c.status for c in local.candidates]
+    assert [c.cost for c in remote.candidates] == [c.cost for c in local.candidates]
+    for a, b in zip(local.candidates, remote.candidates, strict=True):
+        assert (a.result is None) == (b.result is None)
+        if a.result is not None:
+            assert same_result(a.result, b.result), a.order.label
+    assert remote.best is not None and local.best is not None
+    assert remote.sequence() == local.sequence()
+
+
+def test_real_order_scoring_on_dask_equals_the_local_pool(cluster: LoopbackCluster) -> None:
+    cell = CELLS / "three_robots_two_zones.yaml"
+    if not cell.exists():
+        pytest.skip("example cell missing")
+    _assert_same_search(_search_on("local:2", cell), _search_on(cluster.spec, cell))
+
+
+@pytest.mark.slow
+def test_plan_on_dask_equals_plan_on_the_local_pool(cluster: LoopbackCluster) -> None:
+    from cellplan import load_cell
+    from cellplan.plan import plan
+
+    cell = CELLS / "three_robots_two_zones.yaml"
+    if not cell.exists():
+        pytest.skip("example cell missing")
+    with executor_from_spec("local:2") as ex:
+        local = plan(load_cell(cell), executor=ex)
+    with executor_from_spec(cluster.spec) as ex:
+        remote = plan(load_cell(cell), executor=ex)
+    assert remote.sequence == local.sequence
+    assert remote.orders == local.orders
+    for a, b in zip(local.robots, remote.robots, strict=True):
+        assert (a.robot_id, a.cost_optimized) == (b.robot_id, b.cost_optimized)
+        assert np.array_equal(a.optimized_deg, b.optimized_deg)
+
+
+@pytest.mark.slow
+def test_four_robot_cell_scores_the_same_on_dask(cluster: LoopbackCluster) -> None:
+    from cellplan.sequencing import (
+        all_orders,
+        find_deadlock,
+        problem_for,
+        robot_graph,
+        score_order,
+    )
+
+    cell = CELLS / "four_robots_three_zones.yaml"
+    if not cell.exists():
+        pytest.skip("example cell missing")
+    base, shared, margin_s = search_inputs(cell)
+    graph = robot_graph(shared)
+    orders = [o for o in all_orders(shared) if find_deadlock(shared, o, graph) is None][:8]
+    problems = [problem_for(base, o, shared, margin_s) for o in orders]
+    with executor_from_spec("local:2") as ex:
+        local = list(ex.map(score_order, problems))
+    with executor_from_spec(cluster.spec) as ex:
+        remote = list(ex.map(score_order, problems))
+    assert len(remote) == len(local) == 8
+    assert any(r.ok for r in local)
+    for order, a, b in zip(orders, local, remote, strict=True):
+        assert same_result(a, b), order.label
 
 
 def test_cancelling_futures_cancels_the_dask_tasks(
