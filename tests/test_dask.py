@@ -253,6 +253,25 @@ def test_four_robot_cell_scores_the_same_on_dask(cluster: LoopbackCluster) -> No
         assert same_result(a, b), order.label
 
 
+def test_a_search_out_of_time_cancels_its_dask_tasks(cluster: LoopbackCluster) -> None:
+    from cellplan.sequencing import search
+
+    cell = CELLS / "four_robots_three_zones.yaml"
+    if not cell.exists():
+        pytest.skip("example cell missing")
+    base, shared, margin_s = search_inputs(cell)
+    started = time.monotonic()
+    with executor_from_spec(cluster.spec) as ex:
+        found = search(base, shared, margin_s=margin_s, executor=ex, strategy="exhaustive",
+                       inline_below=0, time_limit_s=2.0)  # fmt: skip
+        # the job is over: nothing of it is left queued or running on the cluster
+        _wait_until(lambda: cluster.inspect(_task_count) == 0, 30, "the scheduler to drop tasks")
+    assert time.monotonic() - started < 30  # did not wait for the ~30 orders of ~3 s each
+    not_scored = [c for c in found.candidates if c.status == "not scored"]
+    assert not_scored, "the time limit should have cut the search short"
+    assert not found.proven
+
+
 def test_cancelling_futures_cancels_the_dask_tasks(
     cluster: LoopbackCluster, tmp_path: Path
 ) -> None:
