@@ -126,7 +126,8 @@ def search(
         strategy = "exhaustive" if n_orders <= max_exhaustive else "milp"
     pool = executor if executor is not None else _Inline()
     if max_in_flight is None:
-        max_in_flight = int(getattr(executor, "_max_workers", 1) or 1) if executor else 1
+        width = getattr(executor, "worker_count", None) or getattr(executor, "_max_workers", 1)
+        max_in_flight = int(width or 1) if executor else 1
     deadline = None if time_limit_s is None else t0 + time_limit_s
     if strategy == "exhaustive":
         if n_orders < inline_below:
