@@ -25,6 +25,7 @@ import importlib
 import importlib.metadata
 import multiprocessing
 import os
+import threading
 import weakref
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -181,6 +182,7 @@ class DaskExecutor(CellExecutor):
         self._inner = client.get_executor(pure=False)
         self._address = address
         self._pending: weakref.WeakSet[cf.Future[Any]] = weakref.WeakSet()
+        self._lock = threading.Lock()  # the service submits from several threads
         self._closed = False
 
     @property
@@ -204,7 +206,8 @@ class DaskExecutor(CellExecutor):
         # keyword arguments belong to fn: Client.submit would take `key`, `workers`, `pure`...
         call = functools.partial(fn, **kwargs) if kwargs else fn
         future: cf.Future[_T] = self._inner.submit(call, *args)
-        self._pending.add(future)
+        with self._lock:
+            self._pending.add(future)
         return future
 
     def map(
@@ -221,11 +224,13 @@ class DaskExecutor(CellExecutor):
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         """Wait for (or, with ``cancel_futures``/``wait=False``, cancel) the submitted tasks,
         then close the client. Safe to call twice."""
-        if self._closed:
-            return
-        self._closed = True
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            pending = list(self._pending)
         if cancel_futures or not wait:
-            for future in list(self._pending):
+            for future in pending:
                 future.cancel()
         self._inner.shutdown(wait=wait and not cancel_futures)
         self._client.close()

@@ -126,3 +126,14 @@ def test_dask_executor_without_the_extra_says_how_to_install(
     assert "needs Dask" in str(info.value)
     assert "tcp://127.0.0.1:8786" in str(info.value)
     assert "cellplan[dask]" in str(info.value)
+
+
+def test_importing_the_executors_does_not_import_dask() -> None:
+    import subprocess
+
+    code = (
+        "import sys, cellplan.executors; "
+        "print(sorted(m for m in ('dask', 'distributed', 'casadi') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
