@@ -7,14 +7,16 @@ Builds every zone order of the cell that does not deadlock (as ``plan()`` does),
 all of them with ``cellplan.sequencing.score_order`` (the re-timing NLP, the worker function
 ``plan()`` ships) on each executor:
 
-- ``local:W``: ``cellplan.executors.LocalExecutor`` with W spawned processes;
+- ``local:1`` and ``local:W`` (W = ``--local-workers``, default the CPU count):
+  ``cellplan.executors.LocalExecutor`` with that many spawned processes;
 - ``dask, K worker(s)``: a ``dask scheduler`` and K ``dask worker --nthreads 1`` processes
-  (with their nannies, as deployed) started here on loopback, reached through ``executor_from_spec("dask://...")``.
+  (with their nannies, as deployed) started here on loopback, reached through
+  ``executor_from_spec("dask://...")``.
 
 Per executor: time to open it (processes, connection), a warm-up (one order per worker slot:
 process start, CasADi import, first build; not counted), then the timed pass over every
-order: wall time, orders per second, speed-up against the local pool, and whether every result
-(status, cost, posture times) is bit-identical to the local pool's. Not a test.
+order: wall time, orders per second, speed-up against the widest local pool, and whether every
+result (status, cost, posture times) is bit-identical to that pool's. Not a test.
 """
 
 from __future__ import annotations
@@ -177,7 +179,9 @@ def main() -> int:
     print(f"cell {args.cell.name}: {len(problems)} orders to score (deadlocks pruned), "
           f"built in {time.perf_counter() - t:.2f} s; {os.cpu_count()} CPUs here")  # fmt: skip
 
-    runs = [score_all(f"local:{args.local_workers}", f"local:{args.local_workers}", problems)]
+    load_before = os.getloadavg()[0]
+    widths = sorted({1, args.local_workers})
+    runs = [score_all(f"local:{w}", f"local:{w}", problems) for w in widths]
     with tempfile.TemporaryDirectory() as tmp:
         for k in (1, 2):
             (Path(tmp) / str(k)).mkdir()
@@ -185,11 +189,12 @@ def main() -> int:
                 name = f"dask, {k} worker{'s' if k > 1 else ''}"
                 runs.append(score_all(name, spec, problems))
 
-    reference = runs[0]
+    reference = runs[-1]  # the widest local pool, what `cellplan optimize` uses by default
     statuses: dict[str, int] = {}
     for result in reference.results:
         statuses[result.status.value] = statuses.get(result.status.value, 0) + 1
-    print(f"local results: {statuses}")
+    print(f"local results: {statuses}; load average {load_before:.1f} before, "
+          f"{os.getloadavg()[0]:.1f} after (other processes share these CPUs)")  # fmt: skip
     print()
     print("| executor | slots | open s | warm-up s | score s | orders/s | speed-up "
           "| identical to local |")  # fmt: skip
