@@ -54,6 +54,10 @@ def run_check(settings: Settings, cell: UploadFile, files: list[UploadFile]
     except UnicodeDecodeError as e:
         raise invalid_input([CellError(f"not UTF-8 text (byte {e.start})", file=label,
                                        field="cell")]) from None
+    try:
+        inputs.guard_yaml(text, label)
+    except CellError as e:
+        raise invalid_input([e]) from None
     work = settings.data_dir / "tmp"
     work.mkdir(parents=True, exist_ok=True)
     found = check_text(text, label, _files_for(text, label, files), workdir=work)

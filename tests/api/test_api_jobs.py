@@ -205,3 +205,16 @@ async def test_unknown_jobs_and_files(settings: Settings, make_client: Serve) ->
         problem_of(await c.get(f"/api/v1/jobs/{job_id}/files/R9.emi"), 404)
         problem_of(await c.get(f"/api/v1/jobs/{job_id}/files/..%2Fjob.json"), 404)
         problem_of(await c.get(f"/api/v1/jobs/{job_id}/files/.hidden"), 422)
+
+
+async def test_hostile_yaml_is_refused_quickly(settings: Settings, make_client: Serve) -> None:
+    levels = ["a: &a [1, 2, 3, 4, 5, 6, 7, 8, 9]"]
+    for k, name in enumerate("bcdefgh"):
+        prev = "abcdefgh"[k]
+        levels.append(f"{name}: &{name} [{', '.join([f'*{prev}'] * 9)}]")
+    bomb = "\n".join(levels) + "\n"
+    async with make_client(settings, run_workers=False) as c:
+        for text in ("[" * 5000, bomb):
+            for url in ("/api/v1/jobs", "/api/v1/check"):
+                r = await c.post(url, files={"cell": ("evil.yaml", text.encode())})
+                assert problem_of(r, 422)["errors"][0]["file"] == "evil.yaml"
