@@ -250,7 +250,9 @@ def joint_specs(robot: Robot) -> list[JointSpec]:
                 max_acceleration_deg_s2=jp.max_acceleration_deg_s2
                 if o.max_acceleration_deg_s2 is None
                 else o.max_acceleration_deg_s2,
-                max_jerk_deg_s3=jp.max_jerk_deg_s3 if o.max_jerk_deg_s3 is None else o.max_jerk_deg_s3,
+                max_jerk_deg_s3=jp.max_jerk_deg_s3
+                if o.max_jerk_deg_s3 is None
+                else o.max_jerk_deg_s3,
                 max_current_a=jp.max_current_a if o.max_current_a is None else o.max_current_a,
                 weight=weights[i] if i < len(weights) else 1.0,
             )
@@ -301,7 +303,9 @@ class LoadedCell:
     def resolve(self, relative: str) -> Path:
         return (self.base_dir / relative).resolve()
 
-    def error(self, message: str, loc: tuple[str | int, ...] = (), hint: str | None = None) -> CellError:
+    def error(
+        self, message: str, loc: tuple[str | int, ...] = (), hint: str | None = None
+    ) -> CellError:
         field = ".".join(str(p) for p in loc) or None
         return CellError(message, file=self.label, line=self.line_of(loc), field=field, hint=hint)
 
@@ -358,9 +362,14 @@ def parse_cell(text: str, label: str = "<cell>", path: Path | None = None) -> Lo
     try:
         cell = Cell.model_validate(data)
     except ValidationError as e:
-        loaded = LoadedCell(Cell.model_construct(), path, lines, label)
+        loaded = LoadedCell(_unvalidated(), path, lines, label)
         raise errors_from_validation(e, loaded)[0] from None
     return LoadedCell(cell, path, lines, label)
+
+
+def _unvalidated() -> Cell:
+    """A placeholder cell for error messages about a file that did not validate."""
+    return Cell.model_construct()  # type: ignore[call-arg]
 
 
 def validation_errors(text: str, label: str, path: Path | None = None) -> list[CellError]:
@@ -374,7 +383,7 @@ def validation_errors(text: str, label: str, path: Path | None = None) -> list[C
     try:
         Cell.model_validate(data)
     except ValidationError as e:
-        return errors_from_validation(e, LoadedCell(Cell.model_construct(), path, lines, label))
+        return errors_from_validation(e, LoadedCell(_unvalidated(), path, lines, label))
     return []
 
 

@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import Executor
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -18,12 +18,12 @@ from cellplan import model, sources
 from cellplan.errors import CellError, InfeasibleError
 from cellplan.resample import resample_timing
 from cellplan.retime import CellProblem, RetimeResult, RobotProblem, Status, solve
-from cellplan.retime.problem import DEFAULT_LIMIT_SCALE
+from cellplan.retime.problem import DEFAULT_LIMIT_SCALE, LocalLimit
 from cellplan.trajectory import (
     H_S,
     Array,
-    LimitViolation,
     Limits,
+    LimitViolation,
     acceleration_cost,
     check_limits,
     differences,
@@ -33,7 +33,7 @@ from cellplan.trajectory import (
 Progress = Callable[[str, int, int], None]
 MAX_PATH_DEVIATION_DEG = 0.05
 """An output further than this from the recorded path is refused (BRIEF: keep the path)."""
-LIMIT_RETRIES = 3
+LIMIT_RETRIES = 6
 
 
 def _no_progress(phase: str, done: int, total: int) -> None:
@@ -207,19 +207,7 @@ def solve_checked(
         }
         if not violations:
             return result, outputs, problem
-        scale = dict(problem.limit_scale)
-        for rid, viols in violations.items():
-            v, a, j = scale.get(rid, DEFAULT_LIMIT_SCALE)
-            for viol in viols:
-                f = 0.98 * viol.limit / abs(viol.value)
-                if viol.quantity == "velocity":
-                    v *= f
-                elif viol.quantity == "acceleration":
-                    a *= f
-                else:
-                    j *= f
-            scale[rid] = (v, a, j)
-        problem = replace(problem, limit_scale=scale)
+        problem = _tightened(problem, result, violations)
         result = solve(problem)
     rid, viols = next(iter(violations.items()))
     raise InfeasibleError(
@@ -227,6 +215,37 @@ def solve_checked(
         f"{LIMIT_RETRIES} tighter solves: {viols[0]}",
         hint="raise that limit, give more cycle time, or lower options.knot_stride",
     )
+
+
+def _tightened(
+    problem: CellProblem, result: RetimeResult, violations: dict[str, list[LimitViolation]]
+) -> CellProblem:
+    """The problem with tighter limits where the 12 ms output broke one.
+
+    Acceleration and jerk are tightened locally, on the postures within ±5 records of the
+    violation, by the excess (and 3 % more); velocity is a bound on every step, tightened for the
+    whole robot.
+    """
+    local = list(problem.local_limits)
+    scale = dict(problem.limit_scale)
+    for rid, viols in violations.items():
+        knots, times = result.knots[rid], result.timings[rid]
+        for viol in viols:
+            f = 0.97 * viol.limit / abs(viol.value)
+            if viol.quantity not in ("acceleration", "jerk"):
+                v, a, j = scale.get(rid, DEFAULT_LIMIT_SCALE)
+                scale[rid] = (v * f, a, j)
+                continue
+            quantity: Literal["acceleration", "jerk"] = (
+                "acceleration" if viol.quantity == "acceleration" else "jerk"
+            )
+            # Record k of the differences lies about k - 2 records into the (rest-padded) output.
+            t = (viol.record - 2) * H_S
+            lo, hi = np.interp([t - 5 * H_S, t + 5 * H_S], times, knots)
+            local.append(
+                LocalLimit(rid, quantity, viol.joint, int(np.floor(lo)), int(np.ceil(hi)), f)
+            )
+    return replace(problem, limit_scale=scale, local_limits=tuple(local))
 
 
 def _checked_outputs(

@@ -3,17 +3,17 @@
 Per motion, the path is a cubic spline ``Q(c)`` through every recorded posture over the path's
 arc length ``c`` (cumulative joint-space distance), so it passes through each original posture.
 The timing is a spline ``c = S(t)`` through the solver's knots ``(t_k, c_k)`` with zero
-speed and acceleration at both ends; the NLP models constant speed along the chord between knots, which is what
+speed at both ends; the NLP models constant speed along the chord between knots, which is what
 arc length makes consistent. The output is ``Q(S(t))`` on the 12 ms grid; dwells hold their
 posture. Limits and path deviation are checked on the result by the caller.
 """
 
 from __future__ import annotations
 
-import numpy as np
 from typing import Any
 
-from scipy.interpolate import CubicSpline, make_interp_spline
+import numpy as np
+from scipy.interpolate import CubicSpline
 
 from cellplan.trajectory import H_S, Array
 
@@ -33,7 +33,7 @@ def resample_timing(
     posture of the last knot passed.
     """
     q = np.asarray(positions_deg, dtype=float)
-    n_out = int(round(duration_s / h)) + 1
+    n_out = round(duration_s / h) + 1
     grid = np.arange(n_out) * h
     held = np.clip(np.searchsorted(knot_times_s, grid + 1e-9, side="right") - 1, 0, len(knots) - 1)
     out = q[knots[held]].copy()
@@ -51,19 +51,24 @@ def resample_timing(
         timing = _timing_spline(ts, c_knots)
         c = np.maximum.accumulate(np.clip(timing(grid[inside]), 0.0, c_knots[-1]))
         out[inside] = path(c)
-    return out
+    return np.asarray(out, dtype=float)
 
 
 def _timing_spline(ts: Array, c: Array) -> Any:
     """Arc length over time through the knots, starting and ending at rest.
 
-    A quintic spline with zero speed *and* zero acceleration at both ends, so the motion leaves
-    and reaches rest without a jump in acceleration (which would be a jerk spike on the 12 ms
-    records); a cubic with zero end speed where there are too few knots for the quintic.
+    A cubic spline (its jerk is piecewise constant, like the NLP's acceleration between knots)
+    with zero speed at both ends. The NLP models the first and last step as a jerk-limited start
+    from rest, ``c(t) = d·(t/dt)³``; a pseudo-knot in the middle of those steps makes the spline
+    follow that law instead of jumping in acceleration at rest.
     """
-    if len(ts) >= 6:
-        bc = ([(1, 0.0), (2, 0.0)], [(1, 0.0), (2, 0.0)])
-        return make_interp_spline(ts, c, k=5, bc_type=bc)
+    if len(ts) >= 3:
+        t_first = (ts[0] + ts[1]) / 2
+        c_first = c[0] + (c[1] - c[0]) / 8
+        t_last = (ts[-2] + ts[-1]) / 2
+        c_last = c[-1] - (c[-1] - c[-2]) / 8
+        ts = np.concatenate([ts[:1], [t_first], ts[1:-1], [t_last], ts[-1:]])
+        c = np.concatenate([c[:1], [c_first], c[1:-1], [c_last], c[-1:]])
     return CubicSpline(ts, c, bc_type=((1, 0.0), (1, 0.0)))
 
 

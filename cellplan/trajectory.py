@@ -56,7 +56,7 @@ class Trajectory:
     def on_grid(cls, positions_deg: Array, h: float = H_S, source: str = "") -> Trajectory:
         """Records ``h`` apart starting at 0."""
         q = np.asarray(positions_deg, dtype=float)
-        return cls(np.arange(len(q)) * h, q, source=source)
+        return cls(np.arange(len(q), dtype=float) * h, q, source=source)
 
 
 @dataclass(frozen=True)
@@ -184,7 +184,7 @@ def _stop_points(q: Array, start: int, stop: int, step_tol: float) -> list[int]:
             e += 1
         # A slow run between faster steps that are themselves slowing down: a stop. Next to
         # fast steps, a still step is a duplicated record, not a stop.
-        if 0 < k and e < m and max(steps[k - 1], steps[e]) <= 5 * step_tol:
+        if k > 0 and e < m and max(steps[k - 1], steps[e]) <= 5 * step_tol:
             # record r sits between steps r-1 and r; pick the slowest one in the run
             cand = range(k, e + 1) if e + 1 <= m else range(k, e)
             speed = [steps[r - 1] + (steps[r] if r < m else 0.0) for r in cand]
@@ -220,7 +220,8 @@ class Limits:
 def check_limits(
     positions_deg: Array, limits: Limits, h: float = H_S, rel_tol: float = 1e-6
 ) -> list[LimitViolation]:
-    """Every record (with rest before and after) against the limits; the worst per quantity/joint."""
+    """Every record (with rest before and after) against the limits; the worst per quantity and
+    joint."""
     d = differences(positions_deg, h, at_rest=True)
     out: list[LimitViolation] = []
     for name, arr, lim in (
@@ -307,7 +308,7 @@ def resample(path: TimedPath, h: float = H_S, duration_s: float | None = None) -
     t = path.times_s
     q = path.positions_deg
     end = float(t[-1]) if duration_s is None else duration_s
-    n_out = int(round(end / h)) + 1
+    n_out = round(end / h) + 1
     grid = np.arange(n_out) * h
     # Hold postures: index of the last posture at or before each grid time.
     idx = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 1)

@@ -10,7 +10,7 @@ from cellplan.trajectory import H_S, Limits, Trajectory, split_segments
 
 def quintic_move(a: list[float], b: list[float], duration_s: float) -> np.ndarray:
     """Rest-to-rest minimum-jerk move sampled every 12 ms (both ends included)."""
-    n = max(int(round(duration_s / H_S)), 1)
+    n = max(round(duration_s / H_S), 1)
     s = np.linspace(0.0, 1.0, n + 1)
     p = 10 * s**3 - 15 * s**4 + 6 * s**5
     return np.asarray(a)[None, :] + p[:, None] * (np.asarray(b) - np.asarray(a))[None, :]
@@ -21,7 +21,7 @@ def cycle(waypoints: list[list[float]], move_s: list[float], dwell_s: list[float
     parts = [np.asarray(waypoints[0], dtype=float)[None, :]]
     for k in range(len(waypoints) - 1):
         parts.append(quintic_move(waypoints[k], waypoints[k + 1], move_s[k])[1:])
-        n = int(round(dwell_s[k] / H_S))
+        n = round(dwell_s[k] / H_S)
         if n:
             parts.append(np.repeat(parts[-1][-1:], n, axis=0))
     q = np.vstack(parts)

@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     progress = ProgressLine(not args.quiet)
     loaded = load_cell(args.cell)
     executor = None
-    if args.executor and args.executor != "local" or loaded.cell.zones:
+    if (args.executor and args.executor != "local") or loaded.cell.zones:
         from cellplan.executors import executor_from_spec
 
         executor = executor_from_spec(args.executor)

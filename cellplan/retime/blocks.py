@@ -5,6 +5,7 @@ Pure numpy; no solver here. The NLP (``nlp.py``) turns blocks into variables and
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -38,10 +39,16 @@ class Block:
 def free_knots(positions_deg: Array, start: int, stop: int, stride: int,
                must: set[int] | None = None) -> Array:
     """Every ``stride``-th posture of a motion, its ends, and any index in ``must``."""
-    idx = set(range(start, stop + 1, stride)) | {start, stop}
+    grid = list(range(start, stop + 1, stride))
+    if len(grid) > 2 and stop - grid[-1] < stride / 2:
+        grid.pop()  # no tiny last step: the end of a motion needs room to ramp down
+    idx = set(grid) | {start, stop}
+    # Every posture near the ends: starting and stopping are where acceleration ramps fastest.
+    idx |= set(range(start, min(start + END_FINE_RECORDS, stop) + 1))
+    idx |= set(range(max(stop - END_FINE_RECORDS, start), stop + 1))
     if must:
         idx |= {i for i in must if start <= i <= stop}
-    knots = np.array(sorted(idx), dtype=int)
+    knots = _refine(positions_deg, np.array(sorted(idx), dtype=int))
     # Drop knots that do not move from the previous kept knot (duplicate postures).
     keep = [0]
     for k in range(1, len(knots)):
@@ -49,9 +56,35 @@ def free_knots(positions_deg: Array, start: int, stop: int, stride: int,
         if step > MIN_KNOT_STEP_DEG or k == len(knots) - 1:
             keep.append(k)
     out = knots[keep]
-    if len(out) >= 3 and np.abs(positions_deg[out[-1]] - positions_deg[out[-2]]).max() <= MIN_KNOT_STEP_DEG:
+    last_step = np.abs(positions_deg[out[-1]] - positions_deg[out[-2]]).max() if len(out) > 1 else 0
+    if len(out) >= 3 and last_step <= MIN_KNOT_STEP_DEG:
         out = np.delete(out, -2)
     return out
+
+
+END_FINE_RECORDS = 8
+CHORD_TOL_DEG = 0.005
+"""Where the path turns so sharply that the chord between two knots is further than this from
+the postures in between, every posture there becomes a knot: the NLP models the motion along
+chords, and the output follows the recorded path; the two must agree for limits to hold."""
+
+
+def _refine(q: Array, knots: Array) -> Array:
+    out: list[int] = [int(knots[0])]
+    for a, b in itertools.pairwise(knots):
+        if b - a > 1:
+            chord = q[b] - q[a]
+            length2 = float(chord @ chord)
+            mid = q[a + 1 : b] - q[a]
+            if length2 > 0:
+                s = np.clip(mid @ chord / length2, 0.0, 1.0)
+                dist = np.linalg.norm(mid - s[:, None] * chord[None, :], axis=1)
+            else:
+                dist = np.linalg.norm(mid, axis=1)
+            if dist.max() > CHORD_TOL_DEG:
+                out.extend(range(int(a) + 1, int(b)))
+        out.append(int(b))
+    return np.array(out, dtype=int)
 
 
 def blocks_of(problem: RobotProblem, mode: str, must_knots: set[int] | None = None) -> list[Block]:

@@ -7,11 +7,16 @@ become simple bounds); for every dwell that may change, its duration.
 Per knot, with velocities ``v_m = Δθ_m / dt_m`` on the steps and rest before and after::
 
     acc_k  = (v_k − v_{k−1}) / ((dt_{k−1} + dt_k) / 2)        (v_{−1} = v_L = 0)
-    jerk_k = (acc_{k+1} − acc_k) / dt_k,  plus acc_0 and acc_L against rest
+    jerk_k = (acc_{k+1} − acc_k) / dt_k, and against rest at both ends (START_JERK_SPAN)
 
     minimise  Σ_r Σ_j w_j Σ_k acc_{j,k}² · (dt_{k−1} + dt_k) / 2
     s.t.      |acc| ≤ b, |jerk| ≤ k, |v| ≤ c (bounds on u), each robot's cycle ≤ T,
+              neighbouring u within a factor STEP_RATIO (a smooth mesh),
               t_enter(B) − t_leave(A) ≥ ε for every zone order constraint.
+
+What the robot runs is the 12 ms resampling of this timing (``cellplan.resample``); the limits
+carry small margins (``DEFAULT_LIMIT_SCALE``, END_JERK_FACTOR at motion ends) because the two
+differ a little, and ``plan.solve_checked`` tightens them locally where an output still breaks one.
 """
 
 from __future__ import annotations
@@ -33,6 +38,14 @@ from cellplan.retime.problem import (
 from cellplan.trajectory import H_S, Array
 
 U_MIN = 1e-3
+STEP_RATIO = 2.0
+END_JERK_ROWS = 2
+END_JERK_FACTOR = 0.8
+START_JERK_SPAN = 1 / 3
+"""From rest, a jerk-limited start covers d in dt with d = k·dt³/6: its jerk is 6·d/dt³, which
+is acc_0 = 2·d/dt² over dt/3."""
+FIRST_STEP_SPAN = 0.75
+"""acc_0 sits a quarter step into the motion, so the jerk to acc_1 spans three quarters of it."""
 
 
 @dataclass
@@ -117,15 +130,36 @@ def solve_nlp(problem: CellProblem) -> RetimeResult:
                 acc = (vp[1:, :] - vp[:-1, :]) / ca.repmat(width, 1, v.shape[1])
                 cost_terms.append(ca.sum1(ca.sum2(acc**2 * ca.repmat(w, acc.shape[0], 1)) * width))
                 accp = ca.vertcat(zero, acc, zero)
-                # From rest, a jerk-limited start covers d in dt with d = k·dt³/6, i.e. jerk
-                # 6·d/dt³ = acc_0 · 3/dt: the first and last jerk use dt/3.
-                jw = ca.vertcat(dt[0] / 3, dt, dt[-1] / 3)
+                if len(tau) > 2:
+                    mid = ca.vertcat(dt[0] * FIRST_STEP_SPAN, dt[1:-1], dt[-1] * FIRST_STEP_SPAN)
+                elif len(tau) == 2:
+                    mid = dt * FIRST_STEP_SPAN
+                else:
+                    mid = dt
+                jw = ca.vertcat(dt[0] * START_JERK_SPAN, mid, dt[-1] * START_JERK_SPAN)
                 jerk = (accp[1:, :] - accp[:-1, :]) / ca.repmat(jw, 1, v.shape[1])
-                g.append(ca.vec(acc / ca.repmat(ca.DM(b_lim.reshape(1, -1)), acc.shape[0], 1)))
-                g.append(ca.vec(jerk / ca.repmat(ca.DM(k_lim.reshape(1, -1)), jerk.shape[0], 1)))
+                kn = b.knots
+                acc_rows = _local(problem, rp.robot_id, "acceleration", kn, kn, len(vel[0]))
+                g.append(ca.vec(acc / ca.DM(acc_rows * b_lim.reshape(1, -1))))
+                # Starting and stopping, the 12 ms records sample a steep ramp at an arbitrary
+                # phase; a margin on the first and last jerks keeps the output within the limit.
+                ends = np.ones((jerk.shape[0], 1))
+                ends[: END_JERK_ROWS] = ends[-END_JERK_ROWS:] = END_JERK_FACTOR
+                lo = np.concatenate([kn[:1], kn[:-1], kn[-1:]])
+                hi = np.concatenate([kn[:1], kn[1:], kn[-1:]])
+                local = _local(problem, rp.robot_id, "jerk", lo, hi, len(vel[0]))
+                k_rows = ca.DM(ends * local * k_lim.reshape(1, -1))
+                g.append(ca.vec(jerk / k_rows))
                 n_g = acc.numel() + jerk.numel()
                 lbg += [-1.0] * n_g
                 ubg += [1.0] * n_g
+                # The time scaling u of neighbouring steps may differ by at most STEP_RATIO: the
+                # finite differences above only mean something on a smooth mesh (a robot that
+                # crawls over one step and races over the next has accelerations they miss).
+                if len(tau) >= 2:
+                    g.append(u[1:] / u[:-1])
+                    lbg += [1 / STEP_RATIO] * (len(tau) - 1)
+                    ubg += [STEP_RATIO] * (len(tau) - 1)
                 times = ca.vertcat(ca.DM(0), ca.cumsum(dt))
                 for i, kidx in enumerate(b.knots):
                     event_time.setdefault((rp.robot_id, int(kidx)), clock + times[i])
@@ -155,7 +189,7 @@ def solve_nlp(problem: CellProblem) -> RetimeResult:
     scale = float(f_scaled_fn(np.array(x0)))
     scale = 1.0 / scale if np.isfinite(scale) and scale > 0 else 1.0
     nlp = {"x": x, "f": objective * scale, "g": ca.vertcat(*g)}
-    opts = {
+    opts: dict[str, Any] = {
         "print_time": False,
         "ipopt": {
             "print_level": 0,
@@ -191,6 +225,18 @@ def solve_nlp(problem: CellProblem) -> RetimeResult:
         solve_s=t2 - t1,
         iterations=int(stats.get("iter_count", 0)),
     )
+
+
+def _local(problem: CellProblem, robot_id: str, quantity: str, lo: Array, hi: Array,
+           n_joints: int) -> Array:
+    """Per-row, per-joint factors on a limit from the problem's local tightenings."""
+    f = np.ones((len(lo), n_joints))
+    for t in problem.local_limits:
+        if t.robot_id != robot_id or t.quantity != quantity:
+            continue
+        rows = (hi >= t.first_index) & (lo <= t.last_index)
+        f[rows, t.joint] *= t.factor
+    return f
 
 
 def _status(ret: str) -> Status:

@@ -11,7 +11,6 @@ import numpy as np
 from cellplan.sources import CycleOperation
 from cellplan.trajectory import H_S, Array, Limits
 
-
 DEFAULT_LIMIT_SCALE = (1.0, 0.97, 0.97)
 """Factors on velocity, acceleration and jerk limits in the NLP: the 12 ms output differs a
 little from the solver's knot model, and a small margin avoids most re-solves."""
@@ -45,13 +44,28 @@ class RobotProblem:
 
 @dataclass(frozen=True)
 class ZoneConstraint:
-    """``t_enter(second) − t_leave(first) ≥ margin_s``: the first robot leaves before the second enters."""
+    """``t_enter(second) − t_leave(first) ≥ margin_s``: the first robot leaves, then the second
+    enters."""
 
     first_robot: str
     first_leave_index: int
     second_robot: str
     second_enter_index: int
     margin_s: float = 0.1
+
+
+@dataclass(frozen=True)
+class LocalLimit:
+    """A tighter limit on one joint over a stretch of a robot's postures (solver knots whose
+    index lies in ``[first_index, last_index]``): ``factor`` times the robot's limit. Added where
+    a resampled 12 ms output broke a limit, so that only that stretch is re-solved more strictly."""
+
+    robot_id: str
+    quantity: Literal["acceleration", "jerk"]
+    joint: int
+    first_index: int
+    last_index: int
+    factor: float
 
 
 @dataclass(frozen=True)
@@ -64,6 +78,7 @@ class CellProblem:
     # Factors (≤ 1) on velocity, acceleration and jerk limits per robot id; robots not listed
     # use DEFAULT_LIMIT_SCALE. Tightened after a resampled output broke a limit.
     limit_scale: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    local_limits: tuple[LocalLimit, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -71,8 +86,9 @@ class RetimeResult:
     """What a solve returns: a status, the times of every original posture, and the cost.
 
     ``knots[robot]`` are original posture indices and ``timings[robot]`` the times at which the
-    re-timed motion passes them (increasing inside motions; a dwell is its two end indices). ``cost`` is the solver's acceleration cost over all robots in
-    (deg/s²)²·s. ``binding`` names the limit that makes the budget infeasible, when known.
+    re-timed motion passes them (increasing inside motions; a dwell is its two end indices).
+    ``cost`` is the solver's acceleration cost over all robots in (deg/s²)²·s. ``binding``
+    names the limit that makes the budget infeasible, when known.
     """
 
     status: Status
@@ -92,4 +108,4 @@ class RetimeResult:
 
 
 def original_timing(problem: RobotProblem) -> Array:
-    return np.arange(len(problem.positions_deg)) * H_S
+    return np.arange(len(problem.positions_deg), dtype=float) * H_S
