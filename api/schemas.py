@@ -12,8 +12,13 @@ from api.problems import ErrorItem
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 
 
+def when(t: float) -> datetime:
+    """A Unix time as an aware UTC datetime (ISO 8601 in JSON)."""
+    return datetime.fromtimestamp(t, UTC)
+
+
 def iso(t: float | None) -> datetime | None:
-    return datetime.fromtimestamp(t, UTC) if t is not None else None
+    return when(t) if t is not None else None
 
 
 class Progress(BaseModel):

@@ -54,7 +54,7 @@ def job_view(job: JobRow, base: str, data_dir: Path) -> schemas.Job:
         cell=job.cell_name,
         robots=job.robots,
         origin=job.origin,
-        created_at=schemas.iso(job.created_at) or schemas.iso(0.0),  # type: ignore[arg-type]
+        created_at=schemas.when(job.created_at),
         started_at=schemas.iso(job.started_at),
         finished_at=schemas.iso(job.finished_at),
         attempts=job.attempts,
@@ -75,12 +75,12 @@ def cycle_view(row: CycleRow) -> schemas.Cycle:
     return schemas.Cycle(
         id=row.id,
         filename=row.filename,
-        format=row.format,  # type: ignore[arg-type]
+        format="emi" if row.format == "emi" else "log",
         robot_model=row.robot_model,
         samples=row.samples,
         n_joints=row.n_joints,
         duration_s=row.duration_s,
         problems=[schemas.CycleProblem.model_validate(p) for p in row.problems],
         source={"cycle": row.id},
-        created_at=schemas.iso(row.created_at),  # type: ignore[arg-type]
+        created_at=schemas.when(row.created_at),
     )
