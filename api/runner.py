@@ -26,6 +26,7 @@ from api.store import Store
 from cellplan.errors import CellError
 
 PROGRESS_EVERY_S = 0.25
+NICENESS = 10
 
 
 def die_with_parent(parent_pid: int) -> None:
@@ -134,6 +135,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.parent_pid is not None:
         die_with_parent(args.parent_pid)
+    if hasattr(os, "nice"):
+        os.nice(NICENESS)  # the web process, answering status requests, goes first
     return run(args.data_dir, args.job, args.attempt, args.executor, max(1, args.width))
 
 
