@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import Executor
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from cellplan.trajectory import (
     differences,
     path_deviation_deg,
 )
+
+if TYPE_CHECKING:
+    from cellplan.energy.models import PowerModel
 
 Progress = Callable[[str, int, int], None]
 MAX_PATH_DEVIATION_DEG = 0.05
@@ -83,7 +86,8 @@ class Plan:
 
 def robot_problems(loaded: model.LoadedCell, progress: Progress = _no_progress
                    ) -> tuple[list[sources.RobotCycle], list[RobotProblem]]:
-    """Load every robot's cycle and turn it into solver input (``CellError`` on bad data)."""
+    """Load every robot's cycle and turn it into solver input (``CellError`` on bad data); with
+    ``options.objective: energy``, each robot's ``energy_model`` too (``_objective_model``)."""
     cycles: list[sources.RobotCycle] = []
     problems: list[RobotProblem] = []
     n = len(loaded.cell.robots)
@@ -99,11 +103,35 @@ def robot_problems(loaded: model.LoadedCell, progress: Progress = _no_progress
                 model.limits_of(specs),
                 np.array([s.weight for s in specs]),
                 loaded.cell.options.knot_stride,
+                _objective_model(loaded, i, cycle.trajectory.positions_deg.shape[1]),
             )
         )
         cycles.append(cycle)
     progress("load", n, n)
     return cycles, problems
+
+
+def _objective_model(loaded: model.LoadedCell, i: int, n_joints: int) -> PowerModel | None:
+    """Robot ``i``'s power model when the cell optimises energy, else ``None``. ``CellError`` on
+    its ``energy_model`` field when there is none or the NLP cannot use it; ``FormatError``."""
+    robot = loaded.cell.robots[i]
+    if loaded.cell.options.objective != "energy":
+        return None
+    loc = ("robots", i, "energy_model")
+    fit = "fit one on a power trace with `cellplan energy fit --power`"
+    if not robot.energy_model:
+        raise loaded.error(f"robot {robot.id}: options.objective is 'energy' but the robot "
+                           "names no energy model", loc, hint=f"{fit}, or optimise 'acceleration'")
+    from cellplan.energy import PowerModel, load_model
+
+    m = load_model(loaded.resolve(robot.energy_model))
+    if not isinstance(m, PowerModel):
+        raise loaded.error(f"robot {robot.id}: the energy objective needs a power model, "
+                           f"'{robot.energy_model}' is a {m.kind} model", loc, hint=fit)
+    if m.n_joints != n_joints:
+        raise loaded.error(f"robot {robot.id}: the energy model is for {m.n_joints} joints, "
+                           f"the robot has {n_joints}", loc)
+    return m
 
 
 def cycle_time_of(loaded: model.LoadedCell, cycles: list[sources.RobotCycle]) -> float:
@@ -208,7 +236,7 @@ def solve_checked(
         if not violations:
             return result, outputs, problem
         problem = _tightened(problem, result, violations)
-        result = solve(problem)
+        result = solve(problem, warm_start=result)
     rid, viols = next(iter(violations.items()))
     raise InfeasibleError(
         f"robot {rid}: the re-timed 12 ms records still break a limit after "
@@ -359,6 +387,7 @@ def report(p: Plan) -> dict[str, Any]:
         "cell": p.cell_name,
         "cycle_time_s": p.cycle_time_s,
         "mode": p.loaded.cell.options.mode,
+        "objective": p.loaded.cell.options.objective,
         "status": p.result.status.value,
         "solver_message": p.result.message,
         "sequence": p.sequence,

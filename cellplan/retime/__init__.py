@@ -75,14 +75,19 @@ def precheck(problem: CellProblem) -> RetimeResult | None:
     return None
 
 
-def solve(problem: CellProblem) -> RetimeResult:
-    """Re-time every robot of ``problem`` jointly; see ``nlp.py`` for the model."""
+def solve(problem: CellProblem, warm_start: RetimeResult | None = None) -> RetimeResult:
+    """Re-time every robot of ``problem`` jointly; see ``nlp.py`` for the model.
+
+    ``warm_start``: a result of the same problem with other limit factors (a re-solve after a
+    tightening), whose solution starts the solver.
+    """
     early = precheck(problem)
     if early is not None:
         return early
     from cellplan.retime.nlp import solve_nlp
 
-    result = solve_nlp(problem)
+    x0 = warm_start.x if warm_start is not None and warm_start.ok else None
+    result = solve_nlp(problem, x0)
     if result.status is Status.INFEASIBLE and not result.binding:
         return RetimeResult(
             result.status,

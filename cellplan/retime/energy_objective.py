@@ -98,3 +98,29 @@ def blend_weight(energy_at_x0: float, acceleration_cost_at_x0: float,
     if acceleration_cost_at_x0 <= 0 or not np.isfinite(acceleration_cost_at_x0):
         return 0.0
     return share * abs(energy_at_x0) / acceleration_cost_at_x0
+
+
+def motion_energy(model: PowerModel, knot_positions_deg: Array, step_velocity_deg_s: Any,
+                  knot_acceleration_deg_s2: Any, width_s: Any) -> Any:
+    """Predicted energy (J) of one free motion of the NLP, from its step velocities.
+
+    In: as ``energy_objective``, but with the NLP's step velocities ``(K − 1, joints)`` (rest
+    before and after); out: a CasADi scalar.
+    """
+    return energy_objective(model, knot_positions_deg, knot_velocity(step_velocity_deg_s),
+                            knot_acceleration_deg_s2, width_s)
+
+
+def blended_objective(x: Any, x0: Any, acceleration_cost: Any, energy_terms: list[Any]) -> Any:
+    """``E + μ·A`` for the NLP: the predicted energy ``E`` (J, the sum of ``energy_terms``) plus
+    the acceleration cost ``A`` weighted by ``blend_weight`` evaluated at the start point ``x0``.
+
+    One ``μ`` for the whole cell: a robot without an energy model then keeps its acceleration
+    objective (``A`` includes it), at the same weight as the others.
+    """
+    import casadi as ca
+
+    energy = ca.sum1(ca.vertcat(*energy_terms))
+    at_x0 = ca.Function("blend_x0", [x], [energy, acceleration_cost])
+    e0, a0 = at_x0(np.asarray(x0, dtype=float))
+    return energy + blend_weight(float(e0), float(a0)) * acceleration_cost

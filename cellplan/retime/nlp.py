@@ -21,13 +21,16 @@ differ a little, and ``plan.solve_checked`` tightens them locally where an outpu
 
 from __future__ import annotations
 
+import hashlib
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from cellplan.retime.blocks import Block, blocks_of
+from cellplan.retime.energy_objective import blended_objective, dwell_energy, motion_energy
 from cellplan.retime.problem import (
     DEFAULT_LIMIT_SCALE,
     CellProblem,
@@ -60,8 +63,115 @@ def _scale(problem: CellProblem, robot_id: str) -> tuple[float, float, float]:
     return problem.limit_scale.get(robot_id, DEFAULT_LIMIT_SCALE)
 
 
-def solve_nlp(problem: CellProblem) -> RetimeResult:
-    """Build and solve; never raises for solver trouble (the status says what happened)."""
+@dataclass
+class _Built:
+    """A solver for one problem shape and what is needed to bound and read it.
+
+    Limit factors (``limit_scale``, ``local_limits``) only change bounds, so re-solving with
+    tighter limits reuses the solver: constraint rows are normalised by the robot's base limits.
+    """
+
+    solver: Any
+    robots: list[_RobotVars]
+    x0: list[float]
+    lbx: list[float]
+    ubx: list[float]
+    umax_base: dict[int, Array]  # offset in x -> velocity bound of each step at scale 1
+    rows: list[tuple[Any, ...]]  # ("fixed", lbg, ubg) | ("limit", robot, quantity, lo, hi, ends)
+    scale: float
+    build_s: float
+
+
+_CACHE: OrderedDict[str, _Built] = OrderedDict()
+_CACHE_SIZE = 4
+
+
+def _key(problem: CellProblem) -> str:
+    h = hashlib.blake2b(digest_size=16)
+    for rp in problem.robots:
+        h.update(rp.robot_id.encode())
+        for arr in (rp.positions_deg, rp.limits.velocity, rp.limits.acceleration,
+                    rp.limits.jerk, rp.weights):
+            h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
+        h.update(repr((rp.operations, rp.knot_stride)).encode())
+    h.update(repr((problem.cycle_time_s, problem.constraints, problem.mode,
+                   problem.time_limit_s)).encode())
+    return h.hexdigest()
+
+
+def solve_nlp(problem: CellProblem, warm_start: Array | None = None) -> RetimeResult:
+    """Solve (building the solver unless this shape was built before); never raises for solver
+    trouble: the status says what happened. ``warm_start`` is a previous result's ``x``."""
+    t0 = time.perf_counter()
+    key = _key(problem)
+    built = _CACHE.get(key)
+    if built is None:
+        built = _build(problem)
+        _CACHE[key] = built
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(key)
+    build_s = time.perf_counter() - t0
+    if built.solver is None:
+        return _constant_result(problem, built.robots, t0)
+    lbx, ubx, lbg, ubg = _bounds(built, problem)
+    x0 = list(built.x0) if warm_start is None else list(np.clip(warm_start, lbx, ubx))
+    t1 = time.perf_counter()
+    sol = built.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    t2 = time.perf_counter()
+    stats = built.solver.stats()
+    ret = str(stats.get("return_status", ""))
+    xs = np.array(sol["x"]).ravel()
+    timings, knots = _timings(built.robots, xs)
+    return RetimeResult(
+        status=_status(ret),
+        cost=float(sol["f"]) / built.scale,
+        timings=timings,
+        motions=_motions(built.robots),
+        knots=knots,
+        message=ret,
+        build_s=build_s,
+        solve_s=t2 - t1,
+        iterations=int(stats.get("iter_count", 0)),
+        x=xs,
+    )
+
+
+def _motions(robots: list[_RobotVars]) -> dict[str, list[tuple[int, int]]]:
+    return {
+        rv.problem.robot_id: [(b.start, b.stop) for b in rv.blocks if b.kind != "dwell"]
+        for rv in robots
+    }
+
+
+def _bounds(built: _Built, problem: CellProblem) -> tuple[list[float], ...]:
+    """Variable and constraint bounds for this problem's limit factors."""
+    ubx = list(built.ubx)
+    for rv in built.robots:
+        vscale = _scale(problem, rv.problem.robot_id)[0]
+        for slot in rv.slots:
+            if slot is not None and slot[0] in built.umax_base:
+                umax = np.clip(built.umax_base[slot[0]] * vscale, U_MIN * 10, 1e3)
+                ubx[slot[0] : slot[0] + slot[1]] = list(umax)
+    lbg: list[float] = []
+    ubg: list[float] = []
+    for row in built.rows:
+        if row[0] == "fixed":
+            lbg += row[1]
+            ubg += row[2]
+            continue
+        _, robot_id, quantity, lo, hi, ends = row
+        _, ascale, jscale = _scale(problem, robot_id)
+        factor = (ascale if quantity == "acceleration" else jscale) * ends
+        f = factor * _local(problem, robot_id, quantity, lo, hi, ends.shape[1])
+        flat = list(f.flatten(order="F"))  # ca.vec stacks columns
+        lbg += [-x for x in flat]
+        ubg += flat
+    return built.lbx, ubx, lbg, ubg
+
+
+def _build(problem: CellProblem) -> _Built:
     import casadi as ca
 
     t0 = time.perf_counter()
@@ -74,17 +184,16 @@ def solve_nlp(problem: CellProblem) -> RetimeResult:
     lbx: list[float] = []
     ubx: list[float] = []
     x0: list[float] = []
+    umax_base: dict[int, Array] = {}
     for rp in problem.robots:
         rv = _RobotVars(rp, blocks_of(rp, problem.mode, must[rp.robot_id]))
         budget_ratio = _initial_ratio(rv.blocks, problem.cycle_time_s)
-        vscale, _, _ = _scale(problem, rp.robot_id)
         for b in rv.blocks:
             if b.kind == "free":
                 tau, vel = _steps(rp.positions_deg, b.knots)
                 with np.errstate(divide="ignore"):
-                    umax = np.min(
-                        rp.limits.velocity * vscale / np.maximum(np.abs(vel), 1e-12), axis=1
-                    )
+                    umax = np.min(rp.limits.velocity / np.maximum(np.abs(vel), 1e-12), axis=1)
+                umax_base[len(lbx)] = umax
                 umax = np.clip(umax, U_MIN * 10, 1e3)
                 rv.slots.append((len(lbx), len(tau)))
                 lbx += [U_MIN] * len(tau)
@@ -101,19 +210,17 @@ def solve_nlp(problem: CellProblem) -> RetimeResult:
 
     nx = len(lbx)
     if nx == 0:
-        return _constant_result(problem, robots, t0)
+        return _Built(None, robots, [], [], [], {}, [], 1.0, time.perf_counter() - t0)
     x = ca.SX.sym("x", nx)
     cost_terms = []
     g: list[Any] = []
-    lbg: list[float] = []
-    ubg: list[float] = []
+    rows: list[tuple[Any, ...]] = []
     event_time: dict[tuple[str, int], Any] = {}
-    weights_norm = 0.0
     for rv in robots:
         rp = rv.problem
-        _, ascale, jscale = _scale(problem, rp.robot_id)
-        b_lim = rp.limits.acceleration * ascale
-        k_lim = rp.limits.jerk * jscale
+        b_lim = rp.limits.acceleration
+        k_lim = rp.limits.jerk
+        n_j = rp.positions_deg.shape[1]
         w = ca.DM(rp.weights.reshape(1, -1))
         clock: Any = ca.SX(0)
         for b, slot in zip(rv.blocks, rv.slots, strict=True):
@@ -122,12 +229,12 @@ def solve_nlp(problem: CellProblem) -> RetimeResult:
                 u = x[slot[0] : slot[0] + slot[1]]
                 tau, vel = _steps(rp.positions_deg, b.knots)
                 dt = ca.DM(tau) / u
-                v = ca.DM(vel) * ca.repmat(u, 1, rp.positions_deg.shape[1])
-                zero = ca.DM.zeros(1, v.shape[1])
+                v = ca.DM(vel) * ca.repmat(u, 1, n_j)
+                zero = ca.DM.zeros(1, n_j)
                 vp = ca.vertcat(zero, v, zero)
                 dtp = ca.vertcat(ca.DM(0), dt, ca.DM(0))
                 width = (dtp[:-1] + dtp[1:]) / 2
-                acc = (vp[1:, :] - vp[:-1, :]) / ca.repmat(width, 1, v.shape[1])
+                acc = (vp[1:, :] - vp[:-1, :]) / ca.repmat(width, 1, n_j)
                 cost_terms.append(ca.sum1(ca.sum2(acc**2 * ca.repmat(w, acc.shape[0], 1)) * width))
                 accp = ca.vertcat(zero, acc, zero)
                 if len(tau) > 2:
@@ -137,29 +244,26 @@ def solve_nlp(problem: CellProblem) -> RetimeResult:
                 else:
                     mid = dt
                 jw = ca.vertcat(dt[0] * START_JERK_SPAN, mid, dt[-1] * START_JERK_SPAN)
-                jerk = (accp[1:, :] - accp[:-1, :]) / ca.repmat(jw, 1, v.shape[1])
+                jerk = (accp[1:, :] - accp[:-1, :]) / ca.repmat(jw, 1, n_j)
                 kn = b.knots
-                acc_rows = _local(problem, rp.robot_id, "acceleration", kn, kn, len(vel[0]))
-                g.append(ca.vec(acc / ca.DM(acc_rows * b_lim.reshape(1, -1))))
+                g.append(ca.vec(acc / ca.repmat(ca.DM(b_lim.reshape(1, -1)), acc.shape[0], 1)))
+                rows.append(("limit", rp.robot_id, "acceleration", kn, kn,
+                             np.ones((acc.shape[0], n_j))))
                 # Starting and stopping, the 12 ms records sample a steep ramp at an arbitrary
                 # phase; a margin on the first and last jerks keeps the output within the limit.
-                ends = np.ones((jerk.shape[0], 1))
-                ends[: END_JERK_ROWS] = ends[-END_JERK_ROWS:] = END_JERK_FACTOR
+                ends = np.ones((jerk.shape[0], n_j))
+                ends[:END_JERK_ROWS] = ends[-END_JERK_ROWS:] = END_JERK_FACTOR
                 lo = np.concatenate([kn[:1], kn[:-1], kn[-1:]])
                 hi = np.concatenate([kn[:1], kn[1:], kn[-1:]])
-                local = _local(problem, rp.robot_id, "jerk", lo, hi, len(vel[0]))
-                k_rows = ca.DM(ends * local * k_lim.reshape(1, -1))
-                g.append(ca.vec(jerk / k_rows))
-                n_g = acc.numel() + jerk.numel()
-                lbg += [-1.0] * n_g
-                ubg += [1.0] * n_g
+                g.append(ca.vec(jerk / ca.repmat(ca.DM(k_lim.reshape(1, -1)), jerk.shape[0], 1)))
+                rows.append(("limit", rp.robot_id, "jerk", lo, hi, ends))
                 # The time scaling u of neighbouring steps may differ by at most STEP_RATIO: the
                 # finite differences above only mean something on a smooth mesh (a robot that
                 # crawls over one step and races over the next has accelerations they miss).
                 if len(tau) >= 2:
                     g.append(u[1:] / u[:-1])
-                    lbg += [1 / STEP_RATIO] * (len(tau) - 1)
-                    ubg += [STEP_RATIO] * (len(tau) - 1)
+                    n = len(tau) - 1
+                    rows.append(("fixed", [1 / STEP_RATIO] * n, [STEP_RATIO] * n))
                 times = ca.vertcat(ca.DM(0), ca.cumsum(dt))
                 for i, kidx in enumerate(b.knots):
                     event_time.setdefault((rp.robot_id, int(kidx)), clock + times[i])
@@ -173,20 +277,17 @@ def solve_nlp(problem: CellProblem) -> RetimeResult:
                 clock = clock + b.original_s
                 event_time[(rp.robot_id, b.stop)] = clock
         g.append(clock)
-        lbg.append(0.0)
-        ubg.append(problem.cycle_time_s)
-        weights_norm += float(np.sum(rp.weights))
+        rows.append(("fixed", [0.0], [problem.cycle_time_s]))
 
     for c in problem.constraints:
         leave = _time_at(event_time, c.first_robot, c.first_leave_index, robots, late=True)
         enter = _time_at(event_time, c.second_robot, c.second_enter_index, robots, late=False)
         g.append(enter - leave)
-        lbg.append(c.margin_s)
-        ubg.append(float("inf"))
+        rows.append(("fixed", [c.margin_s], [float("inf")]))
 
     objective = ca.sum1(ca.vertcat(*cost_terms)) if cost_terms else ca.SX(0)
-    f_scaled_fn = ca.Function("f", [x], [objective])
-    scale = float(f_scaled_fn(np.array(x0)))
+    f_fn = ca.Function("f", [x], [objective])
+    scale = float(f_fn(np.array(x0))) if nx else 0.0
     scale = 1.0 / scale if np.isfinite(scale) and scale > 0 else 1.0
     nlp = {"x": x, "f": objective * scale, "g": ca.vertcat(*g)}
     opts: dict[str, Any] = {
@@ -203,28 +304,8 @@ def solve_nlp(problem: CellProblem) -> RetimeResult:
         },
     }
     solver = ca.nlpsol("retime", "ipopt", nlp, opts)
-    t1 = time.perf_counter()
-    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    t2 = time.perf_counter()
-    stats = solver.stats()
-    ret = str(stats.get("return_status", ""))
-    xs = np.array(sol["x"]).ravel()
-    status = _status(ret)
-    timings, knots = _timings(robots, xs)
-    return RetimeResult(
-        status=status,
-        cost=float(sol["f"]) / scale,
-        timings=timings,
-        motions={
-            rv.problem.robot_id: [(b.start, b.stop) for b in rv.blocks if b.kind != "dwell"]
-            for rv in robots
-        },
-        knots=knots,
-        message=ret,
-        build_s=t1 - t0,
-        solve_s=t2 - t1,
-        iterations=int(stats.get("iter_count", 0)),
-    )
+    return _Built(solver, robots, x0, lbx, ubx, umax_base, rows, scale,
+                  time.perf_counter() - t0)
 
 
 def _local(problem: CellProblem, robot_id: str, quantity: str, lo: Array, hi: Array,
@@ -320,8 +401,6 @@ def _timings(robots: list[_RobotVars], xs: Array) -> tuple[dict[str, Array], dic
 def _constant_result(problem: CellProblem, robots: list[_RobotVars], t0: float) -> RetimeResult:
     timings, knots = _timings(robots, np.zeros(0))
     return RetimeResult(
-        Status.OK, 0.0, timings,
-        {rv.problem.robot_id: [(b.start, b.stop) for b in rv.blocks if b.kind != "dwell"]
-         for rv in robots},
-        knots=knots, message="nothing to re-time", build_s=time.perf_counter() - t0,
+        Status.OK, 0.0, timings, _motions(robots), knots=knots, message="nothing to re-time",
+        build_s=time.perf_counter() - t0,
     )

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from cellplan.sources import CycleOperation
 from cellplan.trajectory import H_S, Array, Limits
+
+if TYPE_CHECKING:
+    from cellplan.energy.models import PowerModel
 
 DEFAULT_LIMIT_SCALE = (1.0, 0.97, 0.97)
 """Factors on velocity, acceleration and jerk limits in the NLP: the 12 ms output differs a
@@ -28,6 +31,8 @@ class RobotProblem:
     """One robot's recorded cycle, its limits and weights.
 
     ``positions_deg`` are the original 12 ms postures; ``operations`` index into them.
+    With ``energy_model`` the NLP minimises the model's predicted energy (blended with the
+    acceleration cost, see ``energy_objective.py``) instead of the acceleration cost alone.
     """
 
     robot_id: str
@@ -36,6 +41,7 @@ class RobotProblem:
     limits: Limits
     weights: Array
     knot_stride: int = 4
+    energy_model: PowerModel | None = None
 
     @property
     def original_duration_s(self) -> float:
@@ -87,7 +93,9 @@ class RetimeResult:
 
     ``knots[robot]`` are original posture indices and ``timings[robot]`` the times at which the
     re-timed motion passes them (increasing inside motions; a dwell is its two end indices).
-    ``cost`` is the solver's acceleration cost over all robots in (deg/s²)²·s. ``binding``
+    ``cost`` is the solver's acceleration cost over all robots in (deg/s²)²·s; when a robot has an
+    energy model it is the blended objective that was minimised instead (predicted J plus a
+    weighted acceleration cost, ``energy_objective.blended_objective``). ``binding``
     names the limit that makes the budget infeasible, when known.
     """
 
@@ -101,6 +109,8 @@ class RetimeResult:
     build_s: float = 0.0
     solve_s: float = 0.0
     iterations: int = 0
+    x: Array | None = None
+    """The solver's variables, to warm-start a re-solve of the same shape."""
 
     @property
     def ok(self) -> bool:
