@@ -30,7 +30,6 @@ from typing import Any
 import numpy as np
 
 from cellplan.retime.blocks import Block, blocks_of
-from cellplan.retime.energy_objective import blended_objective, dwell_energy, motion_energy
 from cellplan.retime.problem import (
     DEFAULT_LIMIT_SCALE,
     CellProblem,
