@@ -30,6 +30,12 @@ from typing import Any
 import numpy as np
 
 from cellplan.retime.blocks import Block, blocks_of
+from cellplan.retime.energy_objective import (
+    blended_objective,
+    dwell_energy,
+    model_key,
+    motion_energy,
+)
 from cellplan.retime.problem import (
     DEFAULT_LIMIT_SCALE,
     CellProblem,
@@ -93,6 +99,7 @@ def _key(problem: CellProblem) -> str:
                     rp.limits.jerk, rp.weights):
             h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
         h.update(repr((rp.operations, rp.knot_stride)).encode())
+        h.update(model_key(rp.energy_model))
     h.update(repr((problem.cycle_time_s, problem.constraints, problem.mode,
                    problem.time_limit_s)).encode())
     return h.hexdigest()
@@ -212,6 +219,7 @@ def _build(problem: CellProblem) -> _Built:
         return _Built(None, robots, [], [], [], {}, [], 1.0, time.perf_counter() - t0)
     x = ca.SX.sym("x", nx)
     cost_terms = []
+    energy_terms: list[Any] = []  # robots with an energy model only (energy_objective.py)
     g: list[Any] = []
     rows: list[tuple[Any, ...]] = []
     event_time: dict[tuple[str, int], Any] = {}
@@ -235,6 +243,10 @@ def _build(problem: CellProblem) -> _Built:
                 width = (dtp[:-1] + dtp[1:]) / 2
                 acc = (vp[1:, :] - vp[:-1, :]) / ca.repmat(width, 1, n_j)
                 cost_terms.append(ca.sum1(ca.sum2(acc**2 * ca.repmat(w, acc.shape[0], 1)) * width))
+                if rp.energy_model is not None:
+                    energy_terms.append(
+                        motion_energy(rp.energy_model, rp.positions_deg[b.knots], v, acc, width)
+                    )
                 accp = ca.vertcat(zero, acc, zero)
                 if len(tau) > 2:
                     mid = ca.vertcat(dt[0] * FIRST_STEP_SPAN, dt[1:-1], dt[-1] * FIRST_STEP_SPAN)
@@ -270,6 +282,10 @@ def _build(problem: CellProblem) -> _Built:
             elif slot is not None:
                 event_time.setdefault((rp.robot_id, b.start), clock)
                 clock = clock + x[slot[0]]
+                if rp.energy_model is not None:
+                    energy_terms.append(
+                        dwell_energy(rp.energy_model, rp.positions_deg[b.start], x[slot[0]])
+                    )
                 event_time[(rp.robot_id, b.stop)] = clock
             else:
                 event_time.setdefault((rp.robot_id, b.start), clock)
@@ -285,6 +301,8 @@ def _build(problem: CellProblem) -> _Built:
         rows.append(("fixed", [c.margin_s], [float("inf")]))
 
     objective = ca.sum1(ca.vertcat(*cost_terms)) if cost_terms else ca.SX(0)
+    if energy_terms:
+        objective = blended_objective(x, x0, objective, energy_terms)
     f_fn = ca.Function("f", [x], [objective])
     scale = float(f_fn(np.array(x0))) if nx else 0.0
     scale = 1.0 / scale if np.isfinite(scale) and scale > 0 else 1.0
