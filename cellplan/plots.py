@@ -25,7 +25,7 @@ def robot_figure(r: RobotPlan, path: Path) -> Path:
     d0 = differences(r.original_deg, at_rest=False)
     d1 = differences(r.optimized_deg, at_rest=False)
     n = r.optimized_deg.shape[1]
-    fig, axes = plt.subplots(n, 2, figsize=(12, 1.7 * n + 1), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(n, 2, figsize=(12, 1.6 * n + 0.8), sharex=True, squeeze=False)
     for j in range(n):
         for col, (name, a0, a1, unit) in enumerate(
             (
@@ -43,8 +43,8 @@ def robot_figure(r: RobotPlan, path: Path) -> Path:
                 ax.legend(fontsize=7, loc="upper right")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    fig.subplots_adjust(left=0.07, right=0.99, top=0.96, bottom=0.05, hspace=0.15, wspace=0.18)
+    fig.savefig(path, dpi=72)
     plt.close(fig)
     return path
 
