@@ -68,7 +68,8 @@ def test_infeasible_budget_names_the_limit_and_writes_no_emi(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     cell = tmp_path / "tight.yaml"
-    cell.write_text(PICK.read_text().replace("name: pick-and-place", "name: tight\ncycle_time_s: 2.0"))
+    text = PICK.read_text().replace("name: pick-and-place", "name: tight\ncycle_time_s: 2.0")
+    cell.write_text(text)
     out = tmp_path / "out"
     assert main(["optimize", str(cell), "--out", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err
