@@ -237,7 +237,12 @@ zones:
 
 
 def test_examples_are_valid(examples_dir: Path) -> None:
-    found = check_files(sorted(examples_dir.glob("*.yaml")))
+    from tests.conftest import AREUS_DIR
+
+    files = sorted(examples_dir.glob("*.yaml"))
+    if not (AREUS_DIR / "R30_original.emi").is_file():  # the real-data example needs ../shared
+        files = [f for f in files if f.name != "r30_real.yaml"]
+    found = check_files(files)
     assert [str(p) for p in found if p.severity == "error"] == []
 
 
