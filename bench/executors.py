@@ -189,7 +189,7 @@ def main() -> int:
                 name = f"dask, {k} worker{'s' if k > 1 else ''}"
                 runs.append(score_all(name, spec, problems))
 
-    reference = runs[-1]  # the widest local pool, what `cellplan optimize` uses by default
+    reference = runs[len(widths) - 1]  # the widest local pool: what `optimize` uses by default
     statuses: dict[str, int] = {}
     for result in reference.results:
         statuses[result.status.value] = statuses.get(result.status.value, 0) + 1
