@@ -123,12 +123,12 @@ def blended_objective(x: Any, x0: Any, acceleration_cost: Any, energy_terms: lis
     energy = ca.sum1(ca.vertcat(*energy_terms))
     at_x0 = ca.Function("blend_x0", [x], [energy, acceleration_cost])
     e0, a0 = at_x0(np.asarray(x0, dtype=float))
-    return energy + blend_weight(float(e0), float(a0)) * acceleration_cost
+    return energy + blend_weight(float(e0), float(a0), ACCELERATION_SHARE) * acceleration_cost
 
 
 def model_key(model: PowerModel | None) -> bytes:
     """Bytes that tell solvers built for different objectives apart (the NLP's solver cache)."""
     if model is None:
         return b"acceleration"
-    return repr((model.feature_names, model.h, model.n_joints)).encode() + np.ascontiguousarray(
-        model.coefficients, dtype=float).tobytes()
+    head = (model.feature_names, model.h, model.n_joints, ACCELERATION_SHARE)
+    return repr(head).encode() + np.ascontiguousarray(model.coefficients, dtype=float).tobytes()
