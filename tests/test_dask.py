@@ -295,6 +295,46 @@ def test_cancelling_futures_cancels_the_dask_tasks(
     assert started <= 4  # at most what the two single-thread workers had begun
 
 
+_KILLED_JOB = """
+import sys, time
+from executor_tasks import marked_sleep
+from cellplan.executors import executor_from_spec
+
+ex = executor_from_spec(sys.argv[1])
+futures = [ex.submit(marked_sleep, sys.argv[2], f"j{i}", 1.0) for i in range(12)]
+print("submitted", flush=True)
+time.sleep(600)
+"""
+
+
+@pytest.mark.slow
+def test_a_killed_job_process_releases_its_dask_tasks(
+    cluster: LoopbackCluster, tmp_path: Path
+) -> None:
+    """The service cancels a job by killing its process: the scheduler drops the job's tasks
+    when the client's connection dies, so the cluster does not keep working for nobody."""
+    marker_dir = str(tmp_path)
+    job = subprocess.Popen(
+        [sys.executable, "-c", _KILLED_JOB, cluster.spec, marker_dir],
+        stdout=subprocess.PIPE, env=cluster.env, text=True,
+    )  # fmt: skip
+    try:
+        assert job.stdout is not None and job.stdout.readline().strip() == "submitted"
+        _wait_until(lambda: any(starts_of(marker_dir, f"j{i}") for i in range(12)), 60, "a start")
+        job.kill()
+        job.wait(timeout=20)
+    finally:
+        if job.poll() is None:
+            job.kill()
+            job.wait()
+        if job.stdout is not None:
+            job.stdout.close()
+    _wait_until(lambda: cluster.inspect(_task_count) == 0, 30, "the scheduler to drop tasks")
+    started = sum(bool(starts_of(marker_dir, f"j{i}")) for i in range(12))
+    time.sleep(2.5)
+    assert sum(bool(starts_of(marker_dir, f"j{i}")) for i in range(12)) == started < 12
+
+
 def test_shutdown_without_waiting_cancels_and_releases(
     cluster: LoopbackCluster, tmp_path: Path
 ) -> None:
