@@ -5,19 +5,24 @@ accelerations ``acc_k`` as CasADi expressions of its variables, and the time wei
 ``width_k = (dt_{k−1} + dt_k) / 2``. The path is fixed, so the postures at the knots are numbers.
 The predicted energy of the motion is then ``Σ_k P(θ_k, v_k, acc_k) · width_k`` with ``P`` the
 power model of ``cellplan.energy``; a dwell of duration ``d`` at posture ``θ`` costs
-``P(θ, 0, 0) · d``. The energy objective replaces the acceleration cost term by term; limits,
-budget and zone constraints stay as they are.
+``P(θ, 0, 0) · d`` (only dwells whose duration is a variable: the others are constants). Limits,
+budget and zone constraints stay as they are, and ``plan.solve_checked`` resamples and checks the
+12 ms output exactly as for the acceleration objective.
 
 ``|vel|`` (Coulomb friction) is smoothed as ``sqrt(v² + ε²)`` (ε = 0.01 rad/s) so that IPOPT gets
 continuous derivatives; at 12 ms records the difference to ``|v|`` is below 0.01 rad/s per joint.
 The holding constant multiplies the total time, fixed by the budget, so it only shifts the
 objective; posture-dependent holding rewards spending the time where holding is cheap.
 
-Energy alone is a poor NLP objective: its inertial and gravity terms are linear in velocity and
-cancel over a motion, so it is far from convex and IPOPT wanders (on R30 it reported the problem
-infeasible, or the records then broke the jerk limit). Blend in the acceleration cost with
-``blend_weight``: at a 10 % share at the start point, R30 solved (status OK, limits and path
-kept) and the predicted energy fell from 60.2 kJ (acceleration objective) to 57.9 kJ.
+Energy alone is a poor NLP objective: on a fixed path its gravity and Coulomb terms do not
+depend on the timing, the inertial term ``acc·vel`` integrates to zero from rest to rest, so what
+is left is far from convex and rewards violent moves where the fitted model extrapolates (on R30:
+IPOPT reported the problem infeasible, or the 12 ms records kept breaking the jerk limit). The
+objective is therefore ``E + μ·A`` (``blended_objective``), ``μ`` such that the acceleration cost
+``A`` is ``ACCELERATION_SHARE`` of ``E`` at the start point. R30 at 49.992 s (bench/
+energy_objective.py): 58.4 kJ predicted against 60.3 kJ for the acceleration objective (70.2 kJ
+recorded), limits and path kept, peak power 6.8 kW against 5.9 kW; a share of 0.03 gives 57.8 kJ
+but a 20 kW peak, 0.3 gives 59.1 kJ and 5.4 kW.
 """
 
 from __future__ import annotations

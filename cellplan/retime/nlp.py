@@ -14,6 +14,9 @@ Per knot, with velocities ``v_m = Δθ_m / dt_m`` on the steps and rest before a
               neighbouring u within a factor STEP_RATIO (a smooth mesh),
               t_enter(B) − t_leave(A) ≥ ε for every zone order constraint.
 
+When a robot has an energy model (``options.objective: energy``) the objective is the model's
+predicted energy plus a share of this cost (``energy_objective.blended_objective``).
+
 What the robot runs is the 12 ms resampling of this timing (``cellplan.resample``); the limits
 carry small margins (``DEFAULT_LIMIT_SCALE``, END_JERK_FACTOR at motion ends) because the two
 differ a little, and ``plan.solve_checked`` tightens them locally where an output still breaks one.
