@@ -150,7 +150,11 @@ class Robot(_Strict):
         None, gt=0, description="Factor over the data-sheet speed the optimiser may use."
     )
     dwell_roles: list[DwellRole] = Field(default_factory=list)
-    energy_model: str | None = Field(None, description="Fitted energy model (JSON) for reports.")
+    energy_model: str | None = Field(
+        None,
+        description="Fitted energy model (JSON, `cellplan energy fit`): predicted energy in the "
+        "report, and the objective when options.objective is energy.",
+    )
 
     @model_validator(mode="after")
     def _one_cycle(self) -> Robot:
