@@ -58,8 +58,11 @@ def solve_times(cell: Path, stride: int | None = None, repeat: int = 3,
         changes["cycle_time_s"] = cycle_time_s
     if changes:
         loaded = dataclasses.replace(loaded, cell=loaded.cell.model_copy(update=changes))
+    from cellplan.retime import nlp
+
     runs = []
     for _ in range(repeat):
+        nlp._CACHE.clear()  # measure building too, as a fresh command does
         p = plan(loaded)
         runs.append(p)
     best = min(runs, key=lambda p: p.timings["total_s"])
