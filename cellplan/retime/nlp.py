@@ -50,6 +50,7 @@ from cellplan.trajectory import H_S, Array
 
 U_MIN = 1e-3
 STEP_RATIO = 2.0
+MX_FROM_VARIABLES = 800
 END_JERK_ROWS = 2
 END_JERK_FACTOR = 0.8
 START_JERK_SPAN = 1 / 3
@@ -220,9 +221,11 @@ def _build(problem: CellProblem) -> _Built:
     nx = len(lbx)
     if nx == 0:
         return _Built(None, robots, [], [], [], {}, [], 1.0, time.perf_counter() - t0)
-    # MX: matrix-valued nodes make building (derivatives, sparsity) ~8x faster than SX here,
-    # for the same solve time.
-    x = ca.MX.sym("x", nx)
+    # Large problems on MX: matrix-valued nodes make building (derivatives, sparsity) ~8x faster
+    # than SX for the same solve time (R30: 1297 variables, 2.8 s -> 0.4 s). Small ones on SX,
+    # whose scalar virtual machine evaluates about twice as fast per iteration.
+    SYM: Any = ca.MX if nx >= MX_FROM_VARIABLES else ca.SX
+    x: Any = SYM.sym("x", nx)
     cost_terms = []
     energy_terms: list[Any] = []  # robots with an energy model only (energy_objective.py)
     g: list[Any] = []
@@ -234,7 +237,7 @@ def _build(problem: CellProblem) -> _Built:
         k_lim = rp.limits.jerk
         n_j = rp.positions_deg.shape[1]
         w = ca.DM(rp.weights.reshape(1, -1))
-        clock: Any = ca.MX(0)
+        clock: Any = SYM(0)
         for b, slot in zip(rv.blocks, rv.slots, strict=True):
             if b.kind == "free":
                 assert slot is not None
@@ -305,7 +308,7 @@ def _build(problem: CellProblem) -> _Built:
         g.append(enter - leave)
         rows.append(("fixed", [c.margin_s], [float("inf")]))
 
-    objective = ca.sum1(ca.vertcat(*cost_terms)) if cost_terms else ca.MX(0)
+    objective = ca.sum1(ca.vertcat(*cost_terms)) if cost_terms else SYM(0)
     if energy_terms:
         objective = blended_objective(x, x0, objective, energy_terms)
     f_fn = ca.Function("f", [x], [objective])
