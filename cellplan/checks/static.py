@@ -66,6 +66,7 @@ def _robot(loaded: model.LoadedCell, i: int, robot: model.Robot) -> Iterator[Pro
     preset = presets.preset(robot.model)
     n = len(preset.joints)
     yield from _weights(loaded, loc, robot, n)
+    yield from _energy_model(loaded, loc, robot)
     for joint in sorted(robot.joints or {}):
         if not 1 <= joint <= n:
             yield at(loaded, (*loc, "joints", joint), "joint-count",
@@ -75,6 +76,13 @@ def _robot(loaded: model.LoadedCell, i: int, robot: model.Robot) -> Iterator[Pro
         return
     yield from _allowance(loaded, loc, robot)
     yield from _limits(loaded, loc, robot, preset)
+
+
+def _energy_model(loaded: model.LoadedCell, loc: Loc, robot: model.Robot) -> Iterator[Problem]:
+    if loaded.cell.options.objective == "energy" and not robot.energy_model:
+        yield at(loaded, loc, "energy-model-missing",
+                 "options.objective is 'energy' but this robot names no energy_model",
+                 hint="fit one with `cellplan energy fit` and set energy_model: MODEL.json")
 
 
 def _weights(loaded: model.LoadedCell, loc: Loc, robot: model.Robot, n: int) -> Iterator[Problem]:
