@@ -1,4 +1,4 @@
-"""Trajectories: postures over time, finite differences, standstills, resampling, path checks.
+"""Trajectories: postures over time, finite differences, standstills, limit and path checks.
 
 Angles are in degrees and times in seconds throughout; ``h`` is the controller's 12 ms period.
 """
@@ -6,7 +6,7 @@ Angles are in degrees and times in seconds throughout; ``h`` is the controller's
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -281,45 +281,3 @@ def _dedupe(q: Array) -> Array:
     keep = np.ones(len(q), dtype=bool)
     keep[1:] = np.abs(np.diff(q, axis=0)).max(axis=1) > 0
     return q[keep]
-
-
-@dataclass(frozen=True)
-class TimedPath:
-    """A path with non-uniform times, before resampling: ``positions_deg[i]`` at ``times_s[i]``.
-
-    ``motions`` lists ``(start, stop)`` index pairs of the stretches that move; between them the
-    robot stands still. Resampling fits one spline per motion with zero end velocity.
-    """
-
-    times_s: Array
-    positions_deg: Array
-    motions: list[tuple[int, int]] = field(default_factory=list)
-
-
-def resample(path: TimedPath, h: float = H_S, duration_s: float | None = None) -> Array:
-    """Records on the ``h`` grid from 0 to ``duration_s`` (default: the path's end).
-
-    Each motion gets a cubic spline per joint through all its postures, clamped to zero velocity
-    at both ends; dwells hold their posture. The result passes through every grid time; it is the
-    caller's job to check limits and path deviation on it.
-    """
-    from scipy.interpolate import CubicSpline
-
-    t = path.times_s
-    q = path.positions_deg
-    end = float(t[-1]) if duration_s is None else duration_s
-    n_out = round(end / h) + 1
-    grid = np.arange(n_out) * h
-    # Hold postures: index of the last posture at or before each grid time.
-    idx = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 1)
-    out = q[idx].copy()
-    for start, stop in path.motions:
-        ts = t[start : stop + 1]
-        if ts[-1] - ts[0] <= 0:
-            continue
-        sel = (grid > ts[0]) & (grid < ts[-1])
-        if not sel.any():
-            continue
-        spline = CubicSpline(ts, q[start : stop + 1], bc_type="clamped", axis=0)
-        out[sel] = spline(grid[sel])
-    return out

@@ -3,21 +3,21 @@
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
+from cellplan.resample import resample_timing
 from cellplan.trajectory import (
     H_S,
     STANDSTILL_TOL_DEG,
     Limits,
-    TimedPath,
     Trajectory,
     acceleration_cost,
     check_limits,
     differences,
     path_deviation_deg,
-    resample,
     split_segments,
 )
 from tests.synthetic import quintic_move
@@ -87,6 +87,20 @@ def test_check_limits_names_joint_record_and_value() -> None:
     assert (v.quantity, v.joint, v.limit) == ("velocity", 0, 150.0)
     assert v.value == pytest.approx(187.5, rel=0.01)
     assert "joint 1 velocity" in str(v)
+
+
+@dataclass(frozen=True)
+class TimedPath:
+    times_s: np.ndarray
+    positions_deg: np.ndarray
+    motions: list[tuple[int, int]]
+
+
+def resample(path: TimedPath, duration_s: float | None = None) -> np.ndarray:
+    """The product's resampling with every posture a knot."""
+    end = float(path.times_s[-1]) if duration_s is None else duration_s
+    knots = np.arange(len(path.positions_deg))
+    return resample_timing(path.positions_deg, knots, path.times_s, path.motions, end)
 
 
 def warped(q: np.ndarray, stretch: float) -> TimedPath:
