@@ -36,12 +36,12 @@ from typing import Any
 
 import numpy as np
 
-from cellplan import load_cell, zones
+from cellplan import load_cell
 from cellplan.executors import CellExecutor, executor_from_spec
 from cellplan.plan import cycle_time_of, robot_problems
 from cellplan.retime.problem import CellProblem, RetimeResult
 from cellplan.sequencing import all_orders, find_deadlock, problem_for, robot_graph, score_order
-from cellplan.sequencing.pipeline import cycle_visits
+from cellplan.sequencing.pipeline import search_inputs
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CELL = ROOT / "examples" / "cells" / "four_robots_three_zones.yaml"
@@ -53,16 +53,8 @@ def candidate_problems(cell: Path) -> list[tuple[str, CellProblem]]:
     ``cell`` that does not deadlock, built the way ``sequencing.plan_zones`` builds them."""
     loaded = load_cell(cell)
     cycles, problems = robot_problems(loaded)
-    visits = cycle_visits(cycles, loaded.cell.zones)
-    robots = [
-        dataclasses.replace(p, operations=zones.classify_dwells(p.operations, visits[p.robot_id]))
-        for p in problems
-    ]
+    base, shared, _ = search_inputs(loaded, cycles, problems, cycle_time_of(loaded, cycles))
     opts = loaded.cell.options
-    base = CellProblem(
-        robots, cycle_time_of(loaded, cycles), [], opts.mode, opts.solver_time_limit_s
-    )
-    shared = zones.shared_visits([v for vs in visits.values() for v in vs])
     graph = robot_graph(shared)
     return [
         (order.label, problem_for(base, order, shared, opts.zone_margin_s))

@@ -63,25 +63,14 @@ def starts_of(marker_dir: str, name: str) -> list[int]:
 def search_inputs(cell: Path) -> tuple[Any, list[Any], float]:
     """(base cell problem without zone constraints, shared zone visits, zone margin in s) of a
     cell file, built the way ``sequencing.plan_zones`` builds them, for ``sequencing.search``."""
-    import dataclasses
-
-    from cellplan import load_cell, zones
+    from cellplan import load_cell
     from cellplan.plan import cycle_time_of, robot_problems
-    from cellplan.retime.problem import CellProblem
-    from cellplan.sequencing.pipeline import cycle_visits
+    from cellplan.sequencing.pipeline import search_inputs
 
     loaded = load_cell(cell)
     cycles, problems = robot_problems(loaded)
-    visits = cycle_visits(cycles, loaded.cell.zones)
-    robots = [
-        dataclasses.replace(p, operations=zones.classify_dwells(p.operations, visits[p.robot_id]))
-        for p in problems
-    ]
+    base, shared, _ = search_inputs(loaded, cycles, problems, cycle_time_of(loaded, cycles))
     opts = loaded.cell.options
-    base = CellProblem(
-        robots, cycle_time_of(loaded, cycles), [], opts.mode, opts.solver_time_limit_s
-    )
-    shared = zones.shared_visits([v for vs in visits.values() for v in vs])
     return base, shared, opts.zone_margin_s
 
 

@@ -71,6 +71,25 @@ def cycle_visits(cycles: Sequence[sources.RobotCycle],
     }
 
 
+def search_inputs(
+    loaded: model.LoadedCell,
+    cycles: Sequence[sources.RobotCycle],
+    problems: Sequence[RobotProblem],
+    cycle_time_s: float,
+) -> tuple[CellProblem, list[ZoneVisit], dict[str, list[ZoneVisit]]]:
+    """What the order search works on: the cell problem without zone constraints (dwells
+    classified as waits or process), the visits of zones that robots share, every robot's visits."""
+    opts = loaded.cell.options
+    visits = cycle_visits(cycles, loaded.cell.zones)
+    robots = [
+        dataclasses.replace(p, operations=zones.classify_dwells(p.operations, visits[p.robot_id]))
+        for p in problems
+    ]
+    base = CellProblem(robots, cycle_time_s, [], opts.mode, opts.solver_time_limit_s)
+    shared = zones.shared_visits([v for vs in visits.values() for v in vs])
+    return base, shared, visits
+
+
 def plan_zones(
     loaded: model.LoadedCell,
     cycles: Sequence[sources.RobotCycle],
@@ -87,13 +106,7 @@ def plan_zones(
     """
     opts = loaded.cell.options
     check_zones(loaded, {p.robot_id: p.positions_deg.shape[1] for p in problems})
-    visits = cycle_visits(cycles, loaded.cell.zones)
-    robots = [
-        dataclasses.replace(p, operations=zones.classify_dwells(p.operations, visits[p.robot_id]))
-        for p in problems
-    ]
-    base = CellProblem(robots, cycle_time_s, [], opts.mode, opts.solver_time_limit_s)
-    shared = zones.shared_visits([v for vs in visits.values() for v in vs])
+    base, shared, visits = search_inputs(loaded, cycles, problems, cycle_time_s)
     found = search(base, shared, margin_s=opts.zone_margin_s, executor=executor,
                    max_exhaustive=opts.max_exhaustive_orders, progress=progress)
     orders = [c.to_dict() for c in found.candidates]
