@@ -19,6 +19,7 @@ same cellplan installed (checked when connecting).
 
 from __future__ import annotations
 
+import abc
 import concurrent.futures as cf
 import functools
 import importlib
@@ -113,18 +114,18 @@ def parse_executor_spec(spec: str | None) -> ExecutorSpec:
     return ExecutorSpec("dask", address=f"tcp://{shown_host}:{port}")
 
 
-class CellExecutor(cf.Executor):
+class CellExecutor(cf.Executor, abc.ABC):
     """A ``concurrent.futures.Executor`` that can say where it runs and how wide it is."""
 
     @property
+    @abc.abstractmethod
     def label(self) -> str:
         """Where the work runs, for logs and reports (e.g. ``dask tcp://10.0.0.5:8786``)."""
-        raise NotImplementedError
 
     @property
+    @abc.abstractmethod
     def worker_count(self) -> int:
         """How many tasks can run at once right now (worker processes or Dask threads)."""
-        raise NotImplementedError
 
 
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
