@@ -40,6 +40,9 @@ class ZonePlan:
     report: dict[str, Any]
 
 
+STRICT_BOUND_SCALE = 1.0
+
+
 def check_zones(loaded: model.LoadedCell, n_joints: dict[str, int]) -> None:
     """``CellError`` (file, line) for a zone naming a robot or joint that does not exist."""
     for i, zone in enumerate(loaded.cell.zones):
@@ -107,8 +110,12 @@ def plan_zones(
     opts = loaded.cell.options
     check_zones(loaded, {p.robot_id: p.positions_deg.shape[1] for p in problems})
     base, shared, visits = search_inputs(loaded, cycles, problems, cycle_time_s)
+    # bound_scale 1: an order is skipped only when its surrogate lower bound (12·L²/T³ per
+    # stretch, a bound of the continuous problem) cannot beat the best score: "proven" means that,
+    # not a calibrated guess.
     found = search(base, shared, margin_s=opts.zone_margin_s, executor=executor,
-                   max_exhaustive=opts.max_exhaustive_orders, progress=progress)
+                   max_exhaustive=opts.max_exhaustive_orders, progress=progress,
+                   bound_scale=STRICT_BOUND_SCALE)
     orders = [c.to_dict() for c in found.candidates]
     if found.best is None or found.best.result is None:
         reasons = "; ".join(f"[{c.order.label}] {c.status}: {c.reason}" for c in found.candidates)
