@@ -9,16 +9,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from concurrent.futures import Executor
-from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any, Literal
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from cellplan import model, sources
 from cellplan.errors import CellError, InfeasibleError
-from cellplan.resample import resample_timing
 from cellplan.retime import CellProblem, RetimeResult, RobotProblem, Status, solve
-from cellplan.retime.problem import DEFAULT_LIMIT_SCALE, LocalLimit
+from cellplan.retime import timing as grid_timing
 from cellplan.trajectory import (
     H_S,
     Array,
@@ -36,7 +35,9 @@ if TYPE_CHECKING:
 Progress = Callable[[str, int, int], None]
 MAX_PATH_DEVIATION_DEG = 0.05
 """An output further than this from the recorded path is refused (BRIEF: keep the path)."""
-LIMIT_RETRIES = 6
+GRID_MAX_PIECES = 400
+"""Robots whose curved paths need more spline pieces than this go to the continuous NLP (the grid
+solve of a long curved recording is slow); straight PTP moves are one piece each."""
 
 
 def _no_progress(phase: str, done: int, total: int) -> None:
@@ -61,6 +62,8 @@ class RobotPlan:
     energy: dict[str, Any] | None = None
     knots: Array = field(default_factory=lambda: np.zeros(0, dtype=int))
     knot_times_s: Array = field(default_factory=lambda: np.zeros(0))
+    fastest_cycle_s: float = float("nan")
+    formulation: str = ""
 
     @property
     def duration_s(self) -> float:
@@ -78,6 +81,8 @@ class Plan:
     search: dict[str, Any] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
     mode_costs: dict[str, float] = field(default_factory=dict)
+    fastest_cycle_s: dict[str, float] = field(default_factory=dict)
+    formulation: dict[str, str] = field(default_factory=dict)
 
     @property
     def cell_name(self) -> str:
@@ -156,6 +161,11 @@ def plan(
     opts = loaded.cell.options
     t1 = time.perf_counter()
     extra: dict[str, Any] = {}
+    # The shortest feasible cycle first: a cycle below it is refused with the bound.
+    bound = grid_timing.plan_robots(problems, cycle_time, opts.mode, bound_only=True)
+    if bound.infeasible:
+        raise InfeasibleError(bound.infeasible, field="cycle_time_s",
+                              hint=f"this cell could run in {bound.cell_fastest_cycle_s:.3f} s")
     if loaded.cell.zones:
         from cellplan import sequencing
 
@@ -166,11 +176,12 @@ def plan(
         problem = search.problem
     else:
         problem = CellProblem(problems, cycle_time, [], opts.mode, opts.solver_time_limit_s)
-        report("solve", 0, 1)
-        result = solve(problem)
-        report("solve", 1, 1)
+        result = RetimeResult(Status.OK, message="grid")
     t2 = time.perf_counter()
-    robots, result = _checked_outputs(problem, result, cycles, report)
+    report("solve", 0, 1)
+    zone_spec = (loaded.cell.zones, opts.zone_margin_s) if loaded.cell.zones else None
+    robots, result, formulation = _realised(problem, result, cycles, zone_spec, report)
+    report("solve", 1, 1)
     t3 = time.perf_counter()
     out = Plan(
         loaded,
@@ -183,12 +194,17 @@ def plan(
         mode_costs=extra.get("mode_costs", {}),
         timings={
             "load_s": t1 - t0,
+            "search_s": t2 - t1,
+            "retime_s": t3 - t2,
             "build_s": result.build_s,
             "solve_s": result.solve_s,
-            "search_s": t2 - t1,
-            "resample_check_s": t3 - t2,
         },
+        fastest_cycle_s=bound.fastest_cycle_s,
+        formulation=formulation,
     )
+    for r in robots:
+        r.fastest_cycle_s = bound.fastest_cycle_s.get(r.robot_id, float("nan"))
+        r.formulation = formulation.get(r.robot_id, "")
     if loaded.cell.zones:
         sequencing.attach_zone_visits(out)
     _attach_energy(out)
@@ -196,97 +212,75 @@ def plan(
     return out
 
 
-def solve_checked(
-    problem: CellProblem,
-    result: RetimeResult | None = None,
-    report: Progress = _no_progress,
-) -> tuple[RetimeResult, dict[str, Array], CellProblem]:
-    """Solve (unless ``result`` is given), resample to 12 ms and check every record's limits.
-
-    When a resampled output breaks a limit, that robot's limit in the NLP is tightened by the
-    excess and the cell is solved again (at most ``LIMIT_RETRIES`` times). Returns the result,
-    the 12 ms records per robot and the problem finally solved. Raises ``InfeasibleError`` when
-    there is no valid timing: no EMI that breaks a limit ever leaves this function.
-    """
-    if result is None:
-        result = solve(problem)
-    for attempt in range(LIMIT_RETRIES + 1):
-        if not result.ok:
-            raise InfeasibleError(
-                f"no valid timing: {result.message}",
-                field="cycle_time_s" if result.status is Status.INFEASIBLE else None,
-                hint=f"binding limit: {result.binding}" if result.binding else None,
-            )
-        report("check", attempt, LIMIT_RETRIES + 1)
-        outputs = {
-            rp.robot_id: resample_timing(
-                rp.positions_deg,
-                result.knots[rp.robot_id],
-                result.timings[rp.robot_id],
-                result.motions[rp.robot_id],
-                problem.cycle_time_s,
-            )
-            for rp in problem.robots
-        }
-        violations = {
-            rp.robot_id: v
-            for rp in problem.robots
-            if (v := check_limits(outputs[rp.robot_id], rp.limits))
-        }
-        if not violations:
-            return result, outputs, problem
-        problem = _tightened(problem, result, violations)
-        result = solve(problem, warm_start=result)
-    rid, viols = next(iter(violations.items()))
-    raise InfeasibleError(
-        f"robot {rid}: the re-timed 12 ms records still break a limit after "
-        f"{LIMIT_RETRIES} tighter solves: {viols[0]}",
-        hint="raise that limit, give more cycle time, or lower options.knot_stride",
-    )
-
-
-def _tightened(
-    problem: CellProblem, result: RetimeResult, violations: dict[str, list[LimitViolation]]
-) -> CellProblem:
-    """The problem with tighter limits where the 12 ms output broke one.
-
-    Acceleration and jerk are tightened locally, on the postures within ±5 records of the
-    violation, by the excess (and 3 % more); velocity is a bound on every step, tightened for the
-    whole robot.
-    """
-    local = list(problem.local_limits)
-    scale = dict(problem.limit_scale)
-    for rid, viols in violations.items():
-        knots, times = result.knots[rid], result.timings[rid]
-        for viol in viols:
-            f = 0.97 * viol.limit / abs(viol.value)
-            if viol.quantity not in ("acceleration", "jerk"):
-                v, a, j = scale.get(rid, DEFAULT_LIMIT_SCALE)
-                scale[rid] = (v * f, a, j)
-                continue
-            quantity: Literal["acceleration", "jerk"] = (
-                "acceleration" if viol.quantity == "acceleration" else "jerk"
-            )
-            # Record k of the differences lies about k - 2 records into the (rest-padded) output.
-            t = (viol.record - 2) * H_S
-            lo, hi = np.interp([t - 5 * H_S, t + 5 * H_S], times, knots)
-            local.append(
-                LocalLimit(rid, quantity, viol.joint, int(np.floor(lo)), int(np.ceil(hi)), f)
-            )
-    return replace(problem, limit_scale=scale, local_limits=tuple(local))
-
-
-def _checked_outputs(
+def _realised(
     problem: CellProblem,
     result: RetimeResult,
     cycles: list[sources.RobotCycle],
+    zone_spec: tuple[list[model.Zone], float] | None,
     report: Progress,
-) -> tuple[list[RobotPlan], RetimeResult]:
-    """Resample and check (``solve_checked``), then refuse outputs that leave the path."""
-    result, outputs, problem = solve_checked(problem, result, report)
+) -> tuple[list[RobotPlan], RetimeResult, dict[str, str]]:
+    """Every robot's 12 ms records: on the grid (limits by construction, ``retime.grid``), or,
+    for a robot the grid cannot plan, the continuous NLP with its checked resampling
+    (``retime.verify``). Refuses outputs that leave the path."""
+    from cellplan.retime.verify import solve_checked
+
+    zoned = zone_spec is not None
+    stage = ({rp.robot_id: (result.knots[rp.robot_id], result.timings[rp.robot_id])
+              for rp in problem.robots} if zoned else None)
+    eligible = [rp for rp in problem.robots if _grid_pieces(rp) <= GRID_MAX_PIECES]
+    gp = grid_timing.plan_robots(eligible, problem.cycle_time_s, problem.mode, stage=stage)
+    outputs: dict[str, Array] = {}
+    knots: dict[str, tuple[Array, Array]] = {}
+    formulation: dict[str, str] = {}
+    solve_s = result.solve_s
+    for rp in eligible:
+        rec = gp.robots.get(rp.robot_id)
+        if rec is None or rec.failed:
+            continue
+        if check_limits(rec.records, rp.limits) or path_deviation_deg(
+                rp.positions_deg, rec.records) > GRID_PATH_TOL_DEG:
+            continue
+        outputs[rp.robot_id] = rec.records
+        knots[rp.robot_id] = (rec.knots, rec.knot_times_s)
+        formulation[rp.robot_id] = "grid"
+        solve_s += rec.solve_s
+    if zoned and len(outputs) == len(problem.robots):
+        from cellplan import zones
+
+        assert zone_spec is not None
+        if zones.check_occupancy(outputs, zone_spec[0], zone_spec[1]):
+            outputs.clear()
+            knots.clear()
+            formulation.clear()
+    rest = [rp for rp in problem.robots if rp.robot_id not in outputs]
+    if rest:
+        if zoned:  # zone constraints couple the robots: re-solve them all together
+            rest = list(problem.robots)
+            outputs.clear()
+            knots.clear()
+            formulation.clear()
+            sub = problem
+            base: RetimeResult | None = result
+        else:
+            sub = CellProblem(rest, problem.cycle_time_s, [], problem.mode,
+                              problem.time_limit_s)
+            base = None
+        legacy, legacy_out, _ = solve_checked(sub, base, report)
+        for rp in rest:
+            outputs[rp.robot_id] = legacy_out[rp.robot_id]
+            knots[rp.robot_id] = (legacy.knots[rp.robot_id], legacy.timings[rp.robot_id])
+            formulation[rp.robot_id] = "knots+check"
+        result = RetimeResult(Status.OK, legacy.cost, legacy.timings, legacy.motions,
+                              legacy.knots, legacy.message, legacy.binding, legacy.build_s,
+                              legacy.solve_s + solve_s, legacy.iterations)
+    else:
+        result = RetimeResult(Status.OK, result.cost, result.timings, result.motions,
+                              result.knots, "grid: every motion timed on the 12 ms records",
+                              None, result.build_s, solve_s, result.iterations)
+    by_id = {c.robot_id: c for c in cycles}
     robots = [
-        _robot_plan(rp, cycle, result, outputs[rp.robot_id])
-        for rp, cycle in zip(problem.robots, cycles, strict=True)
+        _robot_plan(rp, by_id[rp.robot_id], knots[rp.robot_id], outputs[rp.robot_id])
+        for rp in problem.robots
     ]
     far = [r for r in robots if r.path_deviation_deg > MAX_PATH_DEVIATION_DEG]
     if far:
@@ -295,10 +289,24 @@ def _checked_outputs(
             f"{far[0].path_deviation_deg:.3f}° (max {MAX_PATH_DEVIATION_DEG}°)",
             hint="lower options.knot_stride",
         )
-    return robots, result
+    return robots, result, formulation
 
 
-def _robot_plan(rp: RobotProblem, cycle: sources.RobotCycle, result: RetimeResult,
+GRID_PATH_TOL_DEG = 0.03
+
+
+def _grid_pieces(rp: RobotProblem) -> int:
+    from cellplan.retime import grid
+    from cellplan.retime.blocks import blocks_of
+
+    n = 0
+    for b in blocks_of(rp, "full"):
+        if b.kind == "free":
+            n += len(grid.motion_path(rp.positions_deg[b.start : b.stop + 1]).coef)
+    return n
+
+
+def _robot_plan(rp: RobotProblem, cycle: sources.RobotCycle, knots: tuple[Array, Array],
                 optimized: Array) -> RobotPlan:
     rid = rp.robot_id
     original = _hold_to(rp.positions_deg, len(optimized))
@@ -312,8 +320,8 @@ def _robot_plan(rp: RobotProblem, cycle: sources.RobotCycle, result: RetimeResul
         cost_optimized=acceleration_cost(optimized, rp.weights),
         path_deviation_deg=path_deviation_deg(rp.positions_deg, optimized),
         violations=check_limits(optimized, rp.limits),
-        knots=result.knots[rid],
-        knot_times_s=result.timings[rid],
+        knots=knots[0],
+        knot_times_s=knots[1],
     )
 
 
@@ -358,6 +366,8 @@ def robot_report(r: RobotPlan) -> dict[str, Any]:
         "cost_original": r.cost_original,
         "cost_optimized": r.cost_optimized,
         "cost_saving_pct": saving,
+        "fastest_cycle_s": r.fastest_cycle_s,
+        "formulation": r.formulation,
         "duration_s": r.duration_s,
         "original_duration_s": r.problem.original_duration_s,
         "records": len(r.optimized_deg),
@@ -386,6 +396,7 @@ def report(p: Plan) -> dict[str, Any]:
     return {
         "cell": p.cell_name,
         "cycle_time_s": p.cycle_time_s,
+        "fastest_cycle_s": max(p.fastest_cycle_s.values(), default=0.0),
         "mode": p.loaded.cell.options.mode,
         "objective": p.loaded.cell.options.objective,
         "status": p.result.status.value,

@@ -9,8 +9,8 @@ import pytest
 import yaml
 
 from cellplan.errors import InfeasibleError
-from cellplan.plan import solve_checked
-from cellplan.resample import resample_timing
+from cellplan.retime.verify import solve_checked
+from cellplan.retime.resample import resample_timing
 from cellplan.retime import CellProblem, RobotProblem, Status, ZoneConstraint, solve
 from cellplan.trajectory import (
     H_S,

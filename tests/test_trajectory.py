@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from cellplan.resample import resample_timing
+from cellplan.retime.resample import resample_timing
 from cellplan.trajectory import (
     H_S,
     STANDSTILL_TOL_DEG,
