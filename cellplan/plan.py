@@ -227,7 +227,9 @@ def _realised(
     zoned = zone_spec is not None
     stage = ({rp.robot_id: (result.knots[rp.robot_id], result.timings[rp.robot_id])
               for rp in problem.robots} if zoned else None)
-    eligible = [rp for rp in problem.robots if _grid_pieces(rp) <= GRID_MAX_PIECES]
+    # The energy objective lives in the continuous NLP only (energy_objective.py).
+    eligible = [rp for rp in problem.robots
+                if rp.energy_model is None and _grid_pieces(rp) <= GRID_MAX_PIECES]
     gp = grid_timing.plan_robots(eligible, problem.cycle_time_s, problem.mode, stage=stage)
     outputs: dict[str, Array] = {}
     knots: dict[str, tuple[Array, Array]] = {}
