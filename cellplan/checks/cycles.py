@@ -161,11 +161,12 @@ def _limits(loaded: model.LoadedCell, lr: LoadedRobot) -> Iterator[Problem]:
     unit = _UNITS[v.quantity]
     others = ", ".join(f"joint {o.joint + 1} {o.quantity}" for o in found[1:])
     yield at(loaded, source_loc(loaded, lr, record), "limit-original",
-             f"the original cycle of robot '{lr.cycle.robot_id}' already breaks the joint "
+             f"the original cycle of robot '{lr.cycle.robot_id}' goes beyond the joint "
              f"{v.joint + 1} {v.quantity} limit: {abs(v.value):.1f} {unit} > {v.limit:.1f} {unit} "
              f"near {_time(record)}" + (f"; also {others}" if others else ""),
-             hint="no re-timing can repair that: raise the limit in 'joints' if it is too "
-             "tight, or fix the recording")
+             hint="a note, not an error: re-timing keeps the new records within the limits "
+             "(the cycle-time check says whether the time allows it)",
+             severity="warning")
 
 
 # --- a lower bound of the cycle time ---------------------------------------------------------
@@ -244,6 +245,18 @@ def min_cycle_s(lr: LoadedRobot, visits: Sequence[ZoneVisit]) -> tuple[float, fl
     return motions, dwells
 
 
+def fastest_cycle_s(loaded: model.LoadedCell, lr: LoadedRobot,
+                    visits: Sequence[ZoneVisit]) -> float:
+    """The planner's own bound (``retime.timing``): the same number ``optimize`` refuses with."""
+    from cellplan.retime import RobotProblem
+    from cellplan.retime.timing import robot_grid
+
+    rp = RobotProblem(lr.cycle.robot_id, lr.cycle.trajectory.positions_deg,
+                      list(classify_dwells(lr.cycle.operations, visits)),
+                      model.limits_of(lr.specs), np.array([s.weight for s in lr.specs]))
+    return robot_grid(rp, loaded.cell.options.mode).fastest_cycle_s
+
+
 def check_cycle_time(
     loaded: model.LoadedCell,
     robots: Sequence[LoadedRobot],
@@ -256,7 +269,14 @@ def check_cycle_time(
     for lr in robots:
         rid = lr.cycle.robot_id
         motions, dwells = min_cycle_s(lr, visits.get(rid, []))
-        if motions + dwells > cycle_time + 1e-9:
+        fastest = fastest_cycle_s(loaded, lr, visits.get(rid, []))
+        if fastest > cycle_time + 1e-9:
+            yield at(loaded, ("cycle_time_s",), "cycle-time",
+                     f"cycle_time_s {cycle_time:g} s is shorter than robot '{rid}' needs: its "
+                     f"fastest feasible cycle is {fastest:.3f} s (original "
+                     f"{lr.cycle.duration_s:.3f} s)",
+                     hint=f"give cycle_time_s ≥ {fastest:.3f} or raise the robot's limits")
+        elif motions + dwells > cycle_time + 1e-9:
             yield at(loaded, ("cycle_time_s",), "cycle-time",
                      f"cycle_time_s {cycle_time:g} s is shorter than robot '{rid}' needs: at "
                      f"least {motions + dwells:.3f} s (motions at the limits {motions:.3f} s + "

@@ -80,5 +80,7 @@ def run(args: argparse.Namespace) -> int:
     if result.sequence:
         for zone, order in result.sequence.items():
             print(f"zone {zone}: {' -> '.join(order)}")
+    fastest = max(result.fastest_cycle_s.values(), default=0.0)
+    print(f"this cell could run in {fastest:.3f} s; it has {result.cycle_time_s:.3f} s")
     print(f"wrote {len(written)} files to {args.out} in {result.timings['total_s']:.2f} s")
     return 0

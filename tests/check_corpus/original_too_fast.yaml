@@ -1,4 +1,4 @@
-# expect: 5 limit-original: the original cycle of robot 'R1' already breaks the joint 2 jerk limit
+# expect: 5 limit-original: the original cycle of robot 'R1' goes beyond the joint 2 jerk limit
 name: corpus
 robots:
   - id: R1
