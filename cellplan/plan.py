@@ -16,7 +16,7 @@ import numpy as np
 
 from cellplan import model, sources
 from cellplan.errors import CellError, InfeasibleError
-from cellplan.retime import CellProblem, RetimeResult, RobotProblem, Status, solve
+from cellplan.retime import CellProblem, RetimeResult, RobotProblem, Status
 from cellplan.retime import timing as grid_timing
 from cellplan.trajectory import (
     H_S,

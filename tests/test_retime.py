@@ -9,9 +9,9 @@ import pytest
 import yaml
 
 from cellplan.errors import InfeasibleError
-from cellplan.retime.verify import solve_checked
-from cellplan.retime.resample import resample_timing
 from cellplan.retime import CellProblem, RobotProblem, Status, ZoneConstraint, solve
+from cellplan.retime.resample import resample_timing
+from cellplan.retime.verify import solve_checked
 from cellplan.trajectory import (
     H_S,
     acceleration_cost,

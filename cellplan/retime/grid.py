@@ -74,7 +74,8 @@ class MotionPath:
 
     @property
     def end(self) -> Array:
-        return self.at(np.array([self.length]), np.array([len(self.coef) - 1]))[0]
+        out: Array = self.at(np.array([self.length]), np.array([len(self.coef) - 1]))[0]
+        return out
 
     def piece_of(self, s: Array) -> Array:
         idx = np.searchsorted(self.breaks, s, side="right") - 1
@@ -212,7 +213,7 @@ def _solver(n: int, joints: int, kind: str) -> _Solver:
         f = -fscale * ca.sum1(s)
     g = ca.vertcat(ca.vec(d1), ca.vec(d2), ca.vec(d3), s[1:] - s[:-1])
     p = ca.vertcat(origin, ca.vec(coef), ca.vec(ends), w, fscale)
-    opts = {
+    opts: dict[str, Any] = {
         "print_time": False,
         "ipopt": {
             "print_level": 0,
@@ -238,7 +239,8 @@ def _bound(limit: Array, order: int) -> Array:
     """The row bound for a limit on the ``order``-th difference: the limit less a relative
     margin for the solver's tolerance and an absolute one for the EMI's rounding (each record
     off by ≤ ROUND_DEG moves a k-th difference by ≤ 2^k·ROUND_DEG)."""
-    return np.maximum(limit * H_S**order * (1 - REL_MARGIN) - 2**order * ROUND_DEG, 0.0)
+    out: Array = np.maximum(limit * H_S**order * (1 - REL_MARGIN) - 2**order * ROUND_DEG, 0.0)
+    return out
 
 
 def solve_motion(
@@ -337,7 +339,9 @@ def _padded(path: MotionPath, s: Array, piece: Array) -> Array:
 
 
 def _pad_records(q: Array) -> Array:
-    return np.vstack([np.repeat(q[:1], PAD, axis=0), q, np.repeat(q[-1:], PAD, axis=0)])
+    first = np.repeat(q[:1], PAD, axis=0)
+    last = np.repeat(q[-1:], PAD, axis=0)
+    return np.asarray(np.vstack([first, q, last]), dtype=float)
 
 
 def _holds(postures: Array, limits: Limits) -> bool:

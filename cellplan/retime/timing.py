@@ -90,10 +90,8 @@ def jerk_limited_time(dist: float, v: float, a: float, j: float) -> tuple[float,
     if v <= 0 or a <= 0 or j <= 0:
         return float("inf"), "velocity" if v <= 0 else "acceleration" if a <= 0 else "jerk"
     # peak speed reachable with the acceleration limit reached (or not)
-    if v * j >= a * a:  # accelerating to v reaches a
-        d_v = v * (v / a + a / j)
-    else:
-        d_v = 2 * v * np.sqrt(v / j)
+    # distance to reach v and stop again (accelerating to v reaches a, or not)
+    d_v = v * (v / a + a / j) if v * j >= a * a else 2 * v * np.sqrt(v / j)
     if dist >= d_v:
         t_acc = v / a + a / j if v * j >= a * a else 2 * np.sqrt(v / j)
         return dist / v + t_acc, "velocity"
@@ -139,7 +137,7 @@ def robot_grid(rp: RobotProblem, mode: str) -> RobotGrid:
         n_min = max(n_min, 2)
         tv = np.abs(np.diff(q[b.start : b.stop + 1], axis=0)).sum(axis=0)
         weight = float(np.sum(rp.weights * tv**2)) + 1e-12
-        if mode == "sequential" or np.isfinite(b.max_s) and b.max_s == b.min_s:
+        if mode == "sequential" or (np.isfinite(b.max_s) and b.max_s == b.min_s):
             n_min = max(n_min, 0)
         motions[i] = MotionPlan(b, path, straight, n_min, name, weight)
     return RobotGrid(rp, blocks, motions, steps, gaps)
@@ -198,7 +196,8 @@ def original_guess(q: Array, path: grid.MotionPath, n: int) -> Array:
     if arc[-1] <= 0:
         return np.zeros(n + 1)
     arc *= path.length / arc[-1]
-    return np.interp(np.arange(n + 1) * (len(q) - 1) / n, np.arange(len(q)), arc)
+    return np.asarray(np.interp(np.arange(n + 1) * (len(q) - 1) / n, np.arange(len(q)), arc),
+                      dtype=float)
 
 
 _MOTION_CACHE: dict[tuple[bytes, int, bytes], grid.GridSolution] = {}
@@ -268,7 +267,7 @@ def stage_targets(rg: RobotGrid, knots: Array, times: Array) -> None:
         dur = at(b.stop) - at(b.start)
         if b.kind == "dwell":
             lo = int(np.ceil(b.min_s / H_S - 1e-6))
-            rg.steps[i] = max(lo, int(round(dur / H_S)))
+            rg.steps[i] = max(lo, round(dur / H_S))
         elif i in rg.motions:
             rg.motions[i].weight = max(dur / H_S, 1.0) ** 4
 
@@ -292,7 +291,7 @@ def plan_robots(problems: list[RobotProblem], cycle_time_s: float, mode: str,
                 bound_only: bool = False) -> GridPlan:
     """Grid records for each robot over ``cycle_time_s`` (``stage``: knot indices and times of a
     continuous solve per robot, for cells whose zone order fixed the dwells)."""
-    total = int(round(cycle_time_s / H_S))
+    total = round(cycle_time_s / H_S)
     out: dict[str, RobotRecords] = {}
     fastest: dict[str, float] = {}
     binding: dict[str, str] = {}
