@@ -1,0 +1,495 @@
+"""Random PTP robot programs for property tests and benches (issue 10).
+
+One generator, two ways to drive it:
+
+- ``random_cell(rng, ...)`` with a ``random.Random(seed)``: a reproducible cell for a seed;
+- ``ptp_cells(...)``: a hypothesis strategy (``@st.composite``) drawing the same kind of cell,
+  so hypothesis shrinks a failing cell towards a short program of ordinary moves.
+
+A cell is a plain dict ready for ``yaml.safe_dump`` (``dump_cell`` writes it): one KR30-3 with
+the lab's limits on every joint (200 °/s, 2000 °/s², 15000 °/s³; ``velocity_allowance: 1.0`` so
+200 °/s is the limit itself, as in examples/cells/r30_real.yaml) and weights [20, 20, 20, 10, 7, 5],
+whose source is a ``program:`` of 3–8 ``ptp:`` points (exact stops at each one) from a ``start``
+posture. The program mixes
+
+- ordinary moves (several joints, up to 60° on joints 1–3), moves led by a wrist joint (joint 4,
+  5 or 6 moves 30–150°, joints 1–3 at most 2°), and sub-degree moves (0.2–0.9° in total,
+  Euclidean over the joints);
+- ``velocity_pct`` 30–100 and an ``acceleration_pct`` that gives a peak of 300–1500 °/s² (the
+  PTP generator's 100 % acceleration is the data-sheet speed / ``PTP_RAMP_S``, 886 °/s² at
+  200 °/s, so targets above that are capped at 100 %: the originals peak at 300–886 °/s²);
+- dwells (``wait_s`` 0.1–2 s) after some moves, and runs of moves with no dwell between them.
+
+Every posture stays ``MARGIN_DEG`` (10°) inside the KR30-3's joint ranges.
+
+The cycle time: ``cycle_factor=None`` leaves ``cycle_time_s`` out (the original cycle time),
+``cycle_factor=3.0`` sets it to 3 × the original duration (rounded up to the 12 ms grid), and
+``cycle_time_s=...`` sets it explicitly. ``long_cell(minutes)`` repeats one closed random program
+for a cycle of that many minutes.
+
+Helpers that need the PTP generator (the original duration and postures) import ``cellplan``;
+the checker (``tests/emi_check.py``) does not.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Callable, Sequence
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Protocol, TypeVar
+
+import numpy as np
+import yaml
+from hypothesis import strategies as st
+
+H_S = 0.012
+MODEL = "KR30-3"
+MARGIN_DEG = 10.0
+N_JOINTS = 6
+LAB_VELOCITY = 200.0
+LAB_ACCELERATION = 2000.0
+LAB_JERK = 15000.0
+WEIGHTS = [20.0, 20.0, 20.0, 10.0, 7.0, 5.0]
+JOINTS = {
+    j: {"max_velocity_deg_s": LAB_VELOCITY, "max_acceleration_deg_s2": LAB_ACCELERATION,
+        "max_jerk_deg_s3": LAB_JERK}
+    for j in range(1, N_JOINTS + 1)
+}
+MOVE_KINDS = ("regular", "wrist", "tiny")
+"""Kinds of moves, in the order hypothesis shrinks towards (the first is the simplest)."""
+DIGITS = 4
+"""Postures are rounded to this many decimals (plain YAML numbers)."""
+TINY_RANGE_DEG = (0.2 + 1e-3, 0.9 - 1e-3)
+"""Total length of a sub-degree move; inside 0.2–0.9° even after rounding the posture."""
+
+T = TypeVar("T")
+
+
+# --- the source of randomness ------------------------------------------------------------------
+
+
+class Draw(Protocol):
+    """What the generator asks of its source of randomness."""
+
+    def uniform(self, lo: float, hi: float) -> float: ...
+    def integer(self, lo: int, hi: int) -> int: ...  # both ends included
+    def choice(self, options: Sequence[T]) -> T: ...
+    def chance(self, p: float) -> bool: ...
+
+
+class RandomDraw:
+    """``Draw`` on a ``random.Random``."""
+
+    def __init__(self, rng: random.Random) -> None:
+        self.rng = rng
+
+    def uniform(self, lo: float, hi: float) -> float:
+        return self.rng.uniform(lo, hi)
+
+    def integer(self, lo: int, hi: int) -> int:
+        return self.rng.randint(lo, hi)
+
+    def choice(self, options: Sequence[T]) -> T:
+        return options[self.rng.randrange(len(options))]
+
+    def chance(self, p: float) -> bool:
+        return self.rng.random() < p
+
+
+class HypothesisDraw:
+    """``Draw`` on hypothesis' ``draw``: every value is a strategy, so failures shrink."""
+
+    def __init__(self, draw: Callable[[st.SearchStrategy[Any]], Any]) -> None:
+        self.draw = draw
+
+    def uniform(self, lo: float, hi: float) -> float:
+        return float(self.draw(st.floats(lo, hi, allow_nan=False, allow_infinity=False)))
+
+    def integer(self, lo: int, hi: int) -> int:
+        return int(self.draw(st.integers(lo, hi)))
+
+    def choice(self, options: Sequence[T]) -> T:
+        return self.draw(st.sampled_from(list(options)))  # type: ignore[no-any-return]
+
+    def chance(self, p: float) -> bool:
+        # A plain boolean (``p`` is not honoured): shrinks towards False, i.e. no dwell, no
+        # closing move, a joint that stays put.
+        return bool(self.draw(st.booleans()))
+
+
+# --- the robot -----------------------------------------------------------------------------------
+
+
+def joint_ranges(margin_deg: float = MARGIN_DEG) -> list[tuple[float, float]]:
+    """The KR30-3's joint ranges (cellplan's preset), ``margin_deg`` inside each end."""
+    from cellplan import presets
+
+    return [(j.min_deg + margin_deg, j.max_deg - margin_deg)
+            for j in presets.preset(MODEL).joints]
+
+
+def robot_dict(program: list[dict[str, Any]], start: list[float],
+               robot_id: str = "R1") -> dict[str, Any]:
+    return {
+        "id": robot_id,
+        "model": MODEL,
+        "velocity_allowance": 1.0,
+        "weights": list(WEIGHTS),
+        "joints": {j: dict(v) for j, v in JOINTS.items()},
+        "source": {"start": list(start), "program": program},
+    }
+
+
+@lru_cache(maxsize=1)
+def ptp_peak_acceleration() -> float:
+    """The PTP generator's acceleration at 100 % for the lab robot (the same on every joint)."""
+    from cellplan import model, ptp
+
+    robot = model.Robot.model_validate(robot_dict([{"ptp": [0.0] * N_JOINTS}], [0.0] * N_JOINTS))
+    return min(a.max_acceleration_deg_s2 for a in ptp.axes_for(robot))
+
+
+def acceleration_pct_for(peak_deg_s2: float) -> float:
+    """The ``acceleration_pct`` whose PTP peak is ``peak_deg_s2`` (at most 100 %)."""
+    return round(min(100.0, 100.0 * peak_deg_s2 / ptp_peak_acceleration()), 2)
+
+
+# --- programs ------------------------------------------------------------------------------------
+
+
+def _posture(d: Draw, ranges: list[tuple[float, float]]) -> list[float]:
+    # Joints 2 and 3 near the usual working postures, the rest anywhere in range.
+    out = []
+    for j, (lo, hi) in enumerate(ranges):
+        if j in (3, 5):  # joints 4 and 6 may turn 700°; keep starts central so moves fit
+            lo, hi = max(lo, -180.0), min(hi, 180.0)
+        out.append(round(d.uniform(lo, hi), DIGITS))
+    return out
+
+
+def _displace(here: list[float], delta: list[float],
+              ranges: list[tuple[float, float]]) -> list[float]:
+    """``here + delta``, reflecting a joint's delta that would leave its range (keeps lengths)."""
+    out = []
+    for x, dx, (lo, hi) in zip(here, delta, ranges, strict=True):
+        t = x + dx
+        if not lo <= t <= hi:
+            t = x - dx
+        out.append(round(min(max(t, lo), hi), DIGITS))
+    return out
+
+
+def _delta(d: Draw, kind: str) -> list[float]:
+    if kind == "tiny":
+        direction = np.array([d.uniform(-1.0, 1.0) for _ in range(N_JOINTS)])
+        if np.linalg.norm(direction) < 1e-3:
+            direction = np.eye(N_JOINTS)[0]
+        length = d.uniform(*TINY_RANGE_DEG)
+        return [float(x) for x in direction / np.linalg.norm(direction) * length]
+    if kind == "wrist":
+        lead = d.integer(3, 5)
+        out = [d.uniform(-2.0, 2.0) for _ in range(3)] + [0.0] * 3
+        for j in range(3, 6):
+            out[j] = d.uniform(-20.0, 20.0)
+        out[lead] = d.uniform(30.0, 150.0) * (1 if d.chance(0.5) else -1)
+        return out
+    # regular: some joints move, at least one
+    out = [0.0] * N_JOINTS
+    for j in range(N_JOINTS):
+        if d.chance(0.7):
+            out[j] = d.uniform(-60.0, 60.0) if j < 3 else d.uniform(-45.0, 45.0)
+    if max(abs(x) for x in out) < 1.0:
+        out[d.integer(0, 2)] = d.uniform(5.0, 60.0)
+    return out
+
+
+def random_program(d: Draw, n_points: int | None = None, closed: bool | None = None,
+                   ranges: list[tuple[float, float]] | None = None
+                   ) -> tuple[list[float], list[dict[str, Any]]]:
+    """``(start, program)``: ``n_points`` (default 3–8) ``ptp:`` points with overrides and dwells.
+
+    ``closed`` (default: drawn) makes the last point the start posture, so the cycle repeats.
+    """
+    ranges = ranges or joint_ranges()
+    n = d.integer(3, 8) if n_points is None else n_points
+    close = d.chance(0.5) if closed is None else closed
+    start = _posture(d, ranges)
+    here = start
+    program: list[dict[str, Any]] = []
+    for i in range(n):
+        if close and i == n - 1:
+            target = list(start)
+        else:
+            target = _displace(here, _delta(d, d.choice(MOVE_KINDS)), ranges)
+        step: dict[str, Any] = {"ptp": target,
+                                "velocity_pct": round(d.uniform(30.0, 100.0), 1),
+                                "acceleration_pct": acceleration_pct_for(d.uniform(300.0, 1500.0))}
+        program.append(step)
+        if d.chance(0.5):
+            program.append({"wait_s": round(d.uniform(0.1, 2.0), 3)})
+        here = target
+    return start, program
+
+
+def grid_ceil(t: float) -> float:
+    """``t`` rounded up to the 12 ms grid (as a short decimal)."""
+    return round(math.ceil(t / H_S - 1e-6) * H_S, 3)
+
+
+def grid_floor(t: float) -> float:
+    return round(math.floor(t / H_S + 1e-6) * H_S, 3)
+
+
+def _cell(d: Draw, cycle_factor: float | None, cycle_time_s: float | None, name: str,
+          n_points: int | None, closed: bool | None) -> dict[str, Any]:
+    if cycle_factor is not None and cycle_time_s is not None:
+        raise ValueError("give cycle_factor or cycle_time_s, not both")
+    start, program = random_program(d, n_points, closed)
+    cell: dict[str, Any] = {"name": name, "robots": [robot_dict(program, start)], "zones": []}
+    if cycle_factor is not None:
+        cell = with_cycle_time(cell, grid_ceil(cycle_factor * original_duration_s(cell)))
+    elif cycle_time_s is not None:
+        cell = with_cycle_time(cell, cycle_time_s)
+    return cell
+
+
+def random_cell(rng: random.Random, cycle_factor: float | None = None, *,
+                cycle_time_s: float | None = None, name: str = "random-ptp",
+                n_points: int | None = None, closed: bool | None = None) -> dict[str, Any]:
+    """A random one-robot PTP cell (see the module docstring) drawn from ``rng``.
+
+    ``cycle_factor``: ``None`` = the original cycle time (``cycle_time_s`` left out), a number =
+    that many times the original duration; or an explicit ``cycle_time_s``.
+    """
+    return _cell(RandomDraw(rng), cycle_factor, cycle_time_s, name, n_points, closed)
+
+
+@st.composite
+def ptp_cells(draw: Callable[[st.SearchStrategy[Any]], Any], cycle_factor: float | None = None,
+              cycle_time_s: float | None = None, n_points: int | None = None,
+              closed: bool | None = None) -> dict[str, Any]:
+    """Hypothesis strategy of the cells ``random_cell`` makes (same arguments)."""
+    return _cell(HypothesisDraw(draw), cycle_factor, cycle_time_s, "random-ptp", n_points, closed)
+
+
+def long_cell(minutes: float, seed: int = 0) -> dict[str, Any]:
+    """A cycle of ``minutes`` minutes: one closed random program repeated as often as it fits,
+    with ``cycle_time_s`` = ``minutes`` (on the 12 ms grid; the rest of the time is slack)."""
+    rng = random.Random(seed)
+    one = random_cell(rng, closed=True, name=f"long-{minutes:g}min")
+    robot = one["robots"][0]
+    once = original_duration_s(one)
+    budget = grid_floor(minutes * 60.0)
+    repeats = max(1, int(budget // once))
+    program = robot["source"]["program"]
+    robot["source"]["program"] = [dict(step) for _ in range(repeats) for step in program]
+    return with_cycle_time(one, max(budget, grid_ceil(repeats * once)))
+
+
+# --- what the tests need to know about a cell ----------------------------------------------------
+
+
+def with_cycle_time(cell: dict[str, Any], cycle_time_s: float | None) -> dict[str, Any]:
+    """A copy of ``cell`` with ``cycle_time_s`` set (``None``: removed)."""
+    out = {k: v for k, v in cell.items() if k != "cycle_time_s"}
+    if cycle_time_s is not None:
+        out = {"name": out["name"], "cycle_time_s": float(cycle_time_s),
+               **{k: v for k, v in out.items() if k != "name"}}
+    return out
+
+
+def dump_cell(cell: dict[str, Any], path: str | Path) -> Path:
+    p = Path(path)
+    p.write_text(yaml.safe_dump(cell, sort_keys=False), encoding="utf-8")
+    return p
+
+
+def original_positions(cell: dict[str, Any], robot: int = 0) -> np.ndarray:
+    """The original 12 ms records of a robot, as cellplan's PTP generator makes them."""
+    from cellplan import model, sources
+
+    loaded = model.parse_cell(yaml.safe_dump(cell, sort_keys=False), "<generated>")
+    return sources.load_cycle(loaded, robot).trajectory.positions_deg
+
+
+def original_duration_s(cell: dict[str, Any], robot: int = 0) -> float:
+    return (len(original_positions(cell, robot)) - 1) * H_S
+
+
+def expected_cycle_time_s(cell: dict[str, Any]) -> float:
+    """The cycle time a plan of ``cell`` must last: ``cycle_time_s`` or the original duration,
+    on the 12 ms grid (rounded down, as cellplan reads it)."""
+    t = cell.get("cycle_time_s")
+    if t is None:
+        t = max(original_duration_s(cell, i) for i in range(len(cell["robots"])))
+    return grid_floor(float(t))
+
+
+def move_kinds(cell: dict[str, Any], robot: int = 0) -> list[str]:
+    """The kind of each ptp move of a generated program, read back from its postures:
+    ``tiny`` (< 1° in total), ``wrist`` (a wrist joint moves ≥ 10 × more than joints 1–3),
+    ``regular`` otherwise."""
+    src = cell["robots"][robot]["source"]
+    here = np.asarray(src["start"], dtype=float)
+    out = []
+    for step in src["program"]:
+        if "ptp" not in step:
+            continue
+        target = np.asarray(step["ptp"], dtype=float)
+        dq = np.abs(target - here)
+        if np.linalg.norm(dq) < 1.0:
+            out.append("tiny" if np.linalg.norm(dq) > 0 else "none")
+        elif dq[3:].max() >= 10 * max(dq[:3].max(), 0.2):
+            out.append("wrist")
+        else:
+            out.append("regular")
+        here = target
+    return out
+
+
+# --- originals with a given duration per move (tests/hard_cases.yaml) ---------------------------
+
+TRAPEZOID_ACCEL_FRACTION = 1.0 / 3.0
+"""A trapezoidal original spends this share of the move accelerating (and as much braking)."""
+TRAPEZOID_JERK_FRACTION = 0.25
+"""Each jerk ramp lasts this share of the acceleration phase (rounded corners, as a controller
+does). With these shares a move of d degrees in T seconds peaks at 1.5 d/T °/s, 6 d/T² °/s² and
+72 d/T³ °/s³ (a quintic: 1.875 d/T, 5.77 d/T², 60 d/T³)."""
+
+
+def trapezoid_move(a: Sequence[float], b: Sequence[float], duration_s: float,
+                   substeps: int = 64) -> np.ndarray:
+    """Rest-to-rest move from ``a`` to ``b`` with a trapezoidal speed (jerk-limited corners),
+    sampled every 12 ms, both ends included: accelerate a third of the time, cruise a third,
+    brake a third."""
+    n = max(round(duration_s / H_S), 1)
+    t_total = n * H_S
+    ta = TRAPEZOID_ACCEL_FRACTION * t_total
+    tj = TRAPEZOID_JERK_FRACTION * ta
+    fine = np.linspace(0.0, t_total, n * substeps + 1)
+
+    def acc_shape(t: np.ndarray) -> np.ndarray:
+        up = np.clip(t / tj, 0, 1) - np.clip((t - (ta - tj)) / tj, 0, 1)
+        return up
+
+    acc = acc_shape(fine) - acc_shape(t_total - fine)
+    dt = fine[1] - fine[0]
+    vel = np.concatenate([[0.0], np.cumsum((acc[1:] + acc[:-1]) / 2) * dt])
+    pos = np.concatenate([[0.0], np.cumsum((vel[1:] + vel[:-1]) / 2) * dt])
+    s = pos[::substeps] / pos[-1]
+    s[0], s[-1] = 0.0, 1.0
+    qa, qb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return qa[None, :] + s[:, None] * (qb - qa)[None, :]
+
+
+def timed_cycle(waypoints: Sequence[Sequence[float]], move_s: Sequence[float],
+                dwell_s: Sequence[float], profile: str = "quintic",
+                duplicate_records: Sequence[int] | None = None) -> np.ndarray:
+    """The records of a hard case: ``profile`` ``quintic`` (tests/synthetic.cycle, what
+    tests/test_retime.py uses for every case) or ``trapezoid`` (``trapezoid_move``)."""
+    if profile == "quintic":
+        from tests.synthetic import cycle
+
+        return cycle([list(w) for w in waypoints], list(move_s), list(dwell_s),
+                     list(duplicate_records or []) or None)
+    if profile != "trapezoid":
+        raise ValueError(f"unknown profile {profile!r}")
+    parts = [np.asarray(waypoints[0], dtype=float)[None, :]]
+    for k in range(len(waypoints) - 1):
+        parts.append(trapezoid_move(waypoints[k], waypoints[k + 1], move_s[k])[1:])
+        n = round(dwell_s[k] / H_S)
+        if n:
+            parts.append(np.repeat(parts[-1][-1:], n, axis=0))
+    q = np.vstack(parts)
+    for i in sorted(duplicate_records or [], reverse=True):
+        q = np.insert(q, i, q[i], axis=0)
+    return q
+
+
+def ptp_hard_case(name: str, seconds: float, seed: int) -> dict[str, Any]:
+    """A hard case (tests/hard_cases.yaml schema) of ``seconds`` seconds: closed random programs
+    drawn from ``random.Random(seed)`` one after the other (a PTP move to each one's start, its
+    moves, back to the first start), each move lasting what cellplan's PTP generator gives it,
+    each dwell its ``wait_s``; the last dwell is stretched so the cycle lasts ``seconds``."""
+    from cellplan import model, ptp
+
+    rng = random.Random(seed)
+    axes = ptp.axes_for(model.Robot.model_validate(robot_dict([{"ptp": [0.0] * N_JOINTS}],
+                                                              [0.0] * N_JOINTS)))
+
+    def steps_of(a: list[float], b: list[float], vel: float = 100.0, acc: float = 100.0) -> int:
+        return len(ptp.move(np.asarray(a), np.asarray(b), axes, vel, acc))
+
+    home, _ = random_program(RandomDraw(rng), closed=True)
+    target = round(seconds / H_S)
+    moves: list[tuple[list[float], int, int]] = []  # (posture, move steps, dwell steps after)
+    used, misses = 0, 0
+    while misses < 50:  # a program that does not fit: try smaller ones before giving up
+        start, program = random_program(RandomDraw(rng), closed=True)
+        here = moves[-1][0] if moves else home
+        added = [(start, steps_of(here, start), 0)]
+        for step in program:
+            if "ptp" in step:
+                n = steps_of(added[-1][0], step["ptp"], step["velocity_pct"],
+                             step["acceleration_pct"])
+                added.append((step["ptp"], n, 0))
+            else:
+                p, n, w = added[-1]
+                added[-1] = (p, n, w + max(round(step["wait_s"] / H_S), 1))
+        added = [m for m in added if m[1] > 0]
+        need = sum(n + w for _, n, w in added) + steps_of(added[-1][0], home) if added else 0
+        if used + need > target:
+            misses += 1
+            continue
+        moves += added
+        used += sum(n + w for _, n, w in added)
+    n_home = steps_of(moves[-1][0], home)
+    moves.append((home, n_home, target - used - n_home))
+    if moves[-1][2] < 0:
+        raise ValueError(f"{seconds} s is too short for seed {seed}")
+    return {
+        "name": name,
+        "profile": "trapezoid",
+        "waypoints": [home, *(p for p, _, _ in moves)],
+        "move_s": [round(n * H_S, 3) for _, n, _ in moves],
+        "dwell_s": [round(w * H_S, 3) for _, _, w in moves],
+        "budget": 1.0,
+        "expect": "ok",
+    }
+
+
+def samples_cell(q: np.ndarray, cycle_time_s: float | None = None,
+                 name: str = "samples") -> dict[str, Any]:
+    """A lab-limits KR30-3 cell whose source is the records ``q`` (``samples:``, 12 ms apart)."""
+    robot = robot_dict([], [])
+    robot["source"] = {"samples": [[round(float(x), 6) for x in row] for row in q]}
+    return with_cycle_time({"name": name, "robots": [robot], "zones": []}, cycle_time_s)
+
+
+__all__ = [
+    "MARGIN_DEG",
+    "MOVE_KINDS",
+    "WEIGHTS",
+    "Draw",
+    "HypothesisDraw",
+    "RandomDraw",
+    "acceleration_pct_for",
+    "dump_cell",
+    "expected_cycle_time_s",
+    "grid_ceil",
+    "grid_floor",
+    "joint_ranges",
+    "long_cell",
+    "move_kinds",
+    "original_duration_s",
+    "original_positions",
+    "ptp_cells",
+    "random_cell",
+    "random_program",
+    "samples_cell",
+    "timed_cycle",
+    "trapezoid_move",
+    "with_cycle_time",
+]
