@@ -155,7 +155,7 @@ def split_segments(
         if still[i]:
             segments.append(Segment("dwell", i, j, float(t[j] - t[i])))
         else:
-            cuts = [i, *_stop_points(q, i, j, STOP_STEP_DEG), j]
+            cuts = sorted({i, *_stop_points(q, i, j, STOP_STEP_DEG), *_corners(q, i, j), j})
             for a, b in itertools.pairwise(cuts):
                 segments.append(Segment("motion", a, b, float(t[b] - t[a])))
         i = j
@@ -166,6 +166,30 @@ STOP_STEP_DEG = 0.01
 """A motion whose steps all fall below this (≈ 0.8 °/s) for a moment stops there (a PTP exact
 stop between two moves): it is cut in two rest-to-rest motions at the slowest record, so the path's
 corner is a solver knot where the re-timed motion also comes to rest."""
+
+
+CORNER_STEP_DEG = 0.25
+"""A slow record (both neighbouring steps below this, ≈ 21 °/s) where the path turns by more than
+45° is a corner of two chained moves (an exact stop whose last step is above STOP_STEP_DEG):
+it is cut there too, so the re-timed motion also comes to rest at the corner."""
+
+
+def _corners(q: Array, start: int, stop: int) -> list[int]:
+    d = np.diff(q[start : stop + 1], axis=0)
+    if len(d) < 3:
+        return []
+    n = np.linalg.norm(d, axis=1)
+    a, b = d[:-1], d[1:]
+    na, nb = n[:-1], n[1:]
+    ok = (na > 1e-9) & (nb > 1e-9) & (np.maximum(na, nb) <= CORNER_STEP_DEG)
+    cos = np.einsum("ij,ij->i", a, b) / np.maximum(na * nb, 1e-300)
+    hits = np.flatnonzero(ok & (cos < np.cos(np.pi / 4)))
+    out: list[int] = []
+    for h in hits:
+        r = start + int(h) + 1  # the record between steps h and h+1
+        if start + 1 < r < stop - 1 and (not out or r - out[-1] > 2):
+            out.append(r)
+    return out
 
 
 def _stop_points(q: Array, start: int, stop: int, step_tol: float) -> list[int]:

@@ -365,7 +365,7 @@ def _fastest(run: Run, robot_id: str) -> float:
 
 def _numbers_with_2_or_3_decimals(text: str) -> list[tuple[float, int]]:
     return [(float(m.group(0)), len(m.group(1)))
-            for m in re.finditer(r"(?<![\d.])\d+\.(\d{2,3})(?![\d.])", text)]
+            for m in re.finditer(r"(?<![\d.])\d+\.(\d{2,3})(?!\d)(?!\.\d)", text)]
 
 
 def mentions(text: str, value: float) -> bool:
@@ -377,6 +377,7 @@ def mentions(text: str, value: float) -> bool:
 def test_mentions() -> None:
     assert mentions("cycle_time_s 4.94 s is below the fastest cycle 5.203 s", 5.2031)
     assert mentions("needs at least 5.20 s", 5.2031)
+    assert mentions("give cycle_time_s ≥ 5.203.", 5.2031)
     assert not mentions("needs at least 5.3 s or 5.25 s", 5.2031)
 
 

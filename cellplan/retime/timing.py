@@ -111,6 +111,7 @@ def robot_grid(rp: RobotProblem, mode: str) -> RobotGrid:
     q = rp.positions_deg
     prev_moving = False
     still_run = 0  # hold steps since the last motion
+    held = q[0]  # the posture the records hold before this block (dwells hold where they began)
     for i, b in enumerate(blocks):
         if b.kind == "dwell":
             steps[i] = int(np.ceil(b.min_s / H_S - 1e-6))
@@ -121,8 +122,12 @@ def robot_grid(rp: RobotProblem, mode: str) -> RobotGrid:
         prev_moving, still_run = True, 0
         if b.kind == "fixed":
             steps[i] = b.stop - b.start
+            held = q[b.stop]
             continue
-        path = grid.motion_path(q[b.start : b.stop + 1])
+        # start exactly where the robot stands: a dwell's records drift by up to the standstill
+        # tolerance, and a jump there would break the jerk limit
+        path = grid.motion_path(np.vstack([held, q[b.start + 1 : b.stop + 1]]))
+        held = path.end
         straight = len(path.coef) == 1 and not path.coef[0, 2:].any()
         if straight:
             t, name = straight_time(path.length, path.coef[0, 1], rp.limits)
@@ -221,7 +226,7 @@ def assemble(rg: RobotGrid, total_steps: int, tail: int) -> RobotRecords:
             k += rg.gaps[i]
         if b.kind == "dwell":
             d = rg.steps[i]
-            out.append(np.repeat(q[b.start : b.start + 1], d, axis=0))
+            out.append(np.repeat(out[-1][-1:], d, axis=0))
             k += d
         elif b.kind == "fixed":
             out.append(q[b.start + 1 : b.stop + 1])
