@@ -125,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{seeds.stop - 1}), cycle time {cycle}, {total:.1f} s in all")
     table(
         ["programs", "planned", "refused", "crashed", "outputs breaking a limit/path/time",
-         "median s", "max s", "max path dev deg", "records (median)"],
+         "median s", "max s", "max path dev deg", "original records (median)"],
         [[len(outcomes), len(planned), len(refused), len(crashed), len(bad),
           f"{statistics.median(walls):.3f}", f"{max(walls):.3f}",
           f"{max((o.path_deviation_deg for o in planned), default=0.0):.5f}",
