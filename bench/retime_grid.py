@@ -21,19 +21,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from retime import table  # bench/retime.py: the same table layout
 
 ROOT = Path(__file__).resolve().parents[1]
 AREUS = ROOT.parent / "shared" / "data" / "areus"
 CLI = [sys.executable, "-m", "cellplan.cli"]
-
-
-def table(title: str, header: list[str], rows: list[list[object]]) -> None:
-    print(f"\n{title}")
-    widths = [max(len(str(x)) for x in [h, *[r[i] for r in rows]]) for i, h in enumerate(header)]
-    print("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
-    print("  ".join("-" * w for w in widths))
-    for r in rows:
-        print("  ".join(str(x).ljust(w) for x, w in zip(r, widths, strict=True)))
 
 
 def optimize(cell: Path, cycle_time_s: float | None = None, repeat: int = 3

@@ -389,23 +389,13 @@ def timed_cycle(waypoints: Sequence[Sequence[float]], move_s: Sequence[float],
                 duplicate_records: Sequence[int] | None = None) -> np.ndarray:
     """The records of a hard case: ``profile`` ``quintic`` (tests/synthetic.cycle, what
     tests/test_retime.py uses for every case) or ``trapezoid`` (``trapezoid_move``)."""
-    if profile == "quintic":
-        from tests.synthetic import cycle
+    from tests.synthetic import cycle
 
-        return cycle([list(w) for w in waypoints], list(move_s), list(dwell_s),
-                     list(duplicate_records or []) or None)
-    if profile != "trapezoid":
+    if profile not in ("quintic", "trapezoid"):
         raise ValueError(f"unknown profile {profile!r}")
-    parts = [np.asarray(waypoints[0], dtype=float)[None, :]]
-    for k in range(len(waypoints) - 1):
-        parts.append(trapezoid_move(waypoints[k], waypoints[k + 1], move_s[k])[1:])
-        n = round(dwell_s[k] / H_S)
-        if n:
-            parts.append(np.repeat(parts[-1][-1:], n, axis=0))
-    q = np.vstack(parts)
-    for i in sorted(duplicate_records or [], reverse=True):
-        q = np.insert(q, i, q[i], axis=0)
-    return q
+    return cycle([list(w) for w in waypoints], list(move_s), list(dwell_s),
+                 list(duplicate_records or []) or None,
+                 move=trapezoid_move if profile == "trapezoid" else None)
 
 
 def ptp_hard_case(name: str, seconds: float, seed: int) -> dict[str, Any]:

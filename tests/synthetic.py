@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from cellplan.sources import CycleOperation
@@ -17,10 +19,13 @@ def quintic_move(a: list[float], b: list[float], duration_s: float) -> np.ndarra
 
 
 def cycle(waypoints: list[list[float]], move_s: list[float], dwell_s: list[float],
-          duplicate_records: list[int] | None = None) -> np.ndarray:
+          duplicate_records: list[int] | None = None,
+          move: Callable[..., np.ndarray] | None = None) -> np.ndarray:
+    """Moves (``quintic_move`` unless ``move`` is given) between waypoints, with dwells."""
+    move = move or quintic_move
     parts = [np.asarray(waypoints[0], dtype=float)[None, :]]
     for k in range(len(waypoints) - 1):
-        parts.append(quintic_move(waypoints[k], waypoints[k + 1], move_s[k])[1:])
+        parts.append(move(waypoints[k], waypoints[k + 1], move_s[k])[1:])
         n = round(dwell_s[k] / H_S)
         if n:
             parts.append(np.repeat(parts[-1][-1:], n, axis=0))

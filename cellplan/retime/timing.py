@@ -74,9 +74,9 @@ def straight_time(length: float, direction: Array, limits: Limits) -> tuple[floa
     under the grid's row bounds (limits less the margins), and the limit that binds most."""
     d = np.abs(direction)
     on = d > 1e-12
-    vs = np.asarray([grid._bound(np.asarray(limits.velocity), 1)])[0] / H_S
-    acs = np.asarray([grid._bound(np.asarray(limits.acceleration), 2)])[0] / H_S**2
-    js = np.asarray([grid._bound(np.asarray(limits.jerk), 3)])[0] / H_S**3
+    vs = grid._bound(np.asarray(limits.velocity), 1) / H_S
+    acs = grid._bound(np.asarray(limits.acceleration), 2) / H_S**2
+    js = grid._bound(np.asarray(limits.jerk), 3) / H_S**3
     v = float(np.min(vs[on] / d[on]))
     a = float(np.min(acs[on] / d[on]))
     j = float(np.min(js[on] / d[on]))
