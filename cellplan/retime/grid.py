@@ -300,6 +300,11 @@ _IPOPT: dict[str, Any] = {
     "mu_strategy": "monotone",
     "mu_init": 1e-3,
     "linear_solver": "mumps",
+    # The rows are scaled to ±1 by the solver itself (``inv``); MUMPS's own scalings then
+    # only cost time: without them R30's 20 curves search in 2.4 s instead of 4.0 s, and
+    # are timed in 1.6 s instead of 2.3 s, with the same iterations.
+    "mumps_permuting_scaling": 0,
+    "mumps_scaling": 0,
 }
 
 
@@ -340,6 +345,7 @@ def _curve_solver(path: MotionPath, n: int, kind: str) -> _Solver:
     s = ca.MX.sym("s", m)
     w = ca.MX.sym("w", joints)
     fscale = ca.MX.sym("f")
+    inv = ca.MX.sym("r", joints, 3)  # 1 / (limit · h^k): every limit row then bounds ±1
     q = posture.map(m)(s.T)
     ends = ca.DM(np.stack([path.start, path.end], axis=1))
     padded = ca.horzcat(ca.repmat(ends[:, 0], 1, PAD), q, ca.repmat(ends[:, 1], 1, PAD))
@@ -350,12 +356,13 @@ def _curve_solver(path: MotionPath, n: int, kind: str) -> _Solver:
         f = fscale * ca.sum1(ca.sum2(d2**2) * w) / H_S**3
     else:  # "fastest": be as far along the path as possible at every sample
         f = -fscale * ca.sum1(s)
-    g = ca.vertcat(ca.vec(d1), ca.vec(d2), ca.vec(d3), s[1:] - s[:-1])
+    rows = [ca.repmat(inv[:, k], 1, d.shape[1]) * d for k, d in enumerate((d1, d2, d3))]
+    g = ca.vertcat(*(ca.vec(r) for r in rows), s[1:] - s[:-1])
     ipopt = dict(_IPOPT)
     if kind == "fastest":  # R30's hardest curve needs 193; a jerky path that needs more gets
         ipopt["max_iter"] = FASTEST_MAX_ITER  # its slowed starting law (timing._held_law)
     fn = ca.nlpsol(f"grid_{kind}_{n}", "ipopt",
-                   {"x": s, "p": ca.vertcat(w, fscale), "f": f, "g": g},
+                   {"x": s, "p": ca.vertcat(w, fscale, ca.vec(inv)), "f": f, "g": g},
                    {"print_time": False, "ipopt": ipopt})
     return _keep(key, _Solver(fn, m))
 
@@ -488,9 +495,13 @@ def _solve_curve(path: MotionPath, n: int, limits: Limits, weights: Array, s0: A
     sol = _curve_solver(path, n, "fastest" if fastest else "cost")
     J = path.control.shape[1]
     rows = n + 1 + 2 * PAD
-    lim_rows = [np.tile(_bound(np.asarray(lim, dtype=float), order), rows - order)
-                for order, lim in ((1, limits.velocity), (2, limits.acceleration),
-                                   (3, limits.jerk))]
+    orders = ((1, limits.velocity), (2, limits.acceleration), (3, limits.jerk))
+    inv = np.stack([1.0 / np.maximum(np.asarray(lim, dtype=float) * H_S**order, 1e-12)
+                    for order, lim in orders], axis=1)  # joints × 3, as the solver scales rows
+    if fastest:
+        inv = np.ones_like(inv)
+    lim_rows = [np.tile(_bound(np.asarray(lim, dtype=float), order) * inv[:, order - 1],
+                        rows - order) for order, lim in orders]
     ub = np.concatenate(lim_rows)
     lbg = np.concatenate([-ub, np.zeros(n)])
     ubg = np.concatenate([ub, np.full(n, np.inf)])
@@ -500,7 +511,8 @@ def _solve_curve(path: MotionPath, n: int, limits: Limits, weights: Array, s0: A
         d2 = np.diff(pad_records(path.at(s0)), n=2, axis=0)
         c0 = float(np.sum(weights * d2**2)) / H_S**3
         fscale = 1.0 / c0 if c0 > 1e-12 else 1.0
-    p = np.concatenate([np.broadcast_to(np.asarray(weights, dtype=float), (J,)), [fscale]])
+    p = np.concatenate([np.broadcast_to(np.asarray(weights, dtype=float), (J,)), [fscale],
+                        inv.ravel(order="F")])
     r = sol.fn(x0=s0, p=p, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
     stats = sol.fn.stats()
     x = np.maximum.accumulate(np.clip(np.asarray(r["x"]).ravel(), lo, hi))
