@@ -69,6 +69,7 @@ class RobotPlan:
     fastest_cycle_s: float = float("nan")
     fastest_cycle_exact: bool = True
     fastest_cycle_found: bool = True
+    fastest_cycle_solved: bool = True
     """Whether a timing at ``fastest_cycle_s`` was found (else it is only a lower bound)."""
     fastest_cycle_bound_s: float = float("nan")
     """Below this no timing within the limits exists (``fastest_cycle_s`` when exact)."""
@@ -95,6 +96,7 @@ class Plan:
     energy: dict[str, Any] = field(default_factory=dict)
     fastest_cycle_exact: dict[str, bool] = field(default_factory=dict)
     fastest_cycle_found: dict[str, bool] = field(default_factory=dict)
+    fastest_cycle_solved: dict[str, bool] = field(default_factory=dict)
     fastest_cycle_bound_s: dict[str, float] = field(default_factory=dict)
     order: dict[str, Any] = field(default_factory=dict)
     """Recorded vs chosen zone order (``sequencing.choice``); empty without shared zones."""
@@ -223,6 +225,7 @@ def plan(
         formulation=formulation,
         fastest_cycle_exact=bound.exact,
         fastest_cycle_found=bound.found,
+        fastest_cycle_solved=bound.solved,
         fastest_cycle_bound_s=bound.bound_s,
         order=zone_report.order if zone_report else {},
         zone_events=zone_events,
@@ -231,6 +234,7 @@ def plan(
         r.fastest_cycle_s = bound.fastest_cycle_s.get(r.robot_id, float("nan"))
         r.fastest_cycle_exact = bound.exact.get(r.robot_id, True)
         r.fastest_cycle_found = bound.found.get(r.robot_id, True)
+        r.fastest_cycle_solved = bound.solved.get(r.robot_id, True)
         r.fastest_cycle_bound_s = bound.bound_s.get(r.robot_id, float("nan"))
         r.formulation = formulation.get(r.robot_id, "")
     if opts.brake_waits:

@@ -104,3 +104,50 @@ def test_check_and_optimize_agree_on_a_curved_cycle(tmp_path: Path) -> None:
     assert found and f"{fastest:.3f}" in found[0].message, found
     ok = gen.dump_cell(gen.samples_cell(q, gen.grid_ceil(1.02 * fastest)), tmp_path / "ok.yaml")
     assert not [p for p in check_files([ok]) if p.code == "cycle-time"]
+
+
+def test_a_curve_the_search_could_not_time_is_flagged_and_still_planned(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """When the solver fails on a curve's fastest timing (here: 2 iterations allowed), the kept
+    timing is its starting law slowed until it holds: the report says so
+    (``fastest_cycle_solved``), the CLI says "at most", and a cycle above it is planned."""
+    from cellplan.retime import grid, timing
+
+    monkeypatch.setattr(grid, "FASTEST_MAX_ITER", 2)
+    monkeypatch.setattr(grid, "_SOLVERS", type(grid._SOLVERS)())
+    monkeypatch.setattr(timing, "_FAST", {})
+    q = gen.curved_trace(random.Random(4), decimals=3)
+    run = optimize(gen.samples_cell(q, gen.grid_ceil(3 * len(q) * H_S)), tmp_path)
+    assert run.code == 0, run.stderr
+    rep = run.report
+    assert rep["fastest_cycle_solved"] is False
+    assert rep["robots"]["R1"]["fastest_cycle_solved"] is False
+    assert rep["fastest_cycle_s"] >= rep["fastest_cycle_bound_s"]
+    assert "at most" in run.stdout
+
+
+def test_the_working_set_solve_is_the_whole_problem_solve(tmp_path: Path) -> None:
+    """The cost solve of a curve holds only the limit rows near their bound (a working set,
+    grown until the solution holds every row): at a generous and at a tight record count it
+    ends where the solve with every row ends, and its records hold every limit."""
+    from cellplan import model
+    from cellplan.plan import robot_problems
+    from cellplan.retime import grid, timing
+
+    q = gen.curved_trace(random.Random(11), decimals=3)
+    path = gen.dump_cell(gen.samples_cell(q), tmp_path / "cell.yaml")
+    _, (rp,) = robot_problems(model.load_cell(path))
+    rg = timing.robot_grid(rp, "full")
+    timing.fastest_curves(rg)
+    curve = max((m for m in rg.motions.values() if not m.straight), key=lambda m: m.n_floor)
+    for n in (curve.n_floor + 2, 2 * curve.n_floor):
+        kept = grid.solve_motion(curve.path, n, rp.limits, rp.weights)
+        rounds = grid.WORKING_ROUNDS
+        try:
+            grid.WORKING_ROUNDS = 0  # no working set: every row from the start
+            whole = grid.solve_motion(curve.path, n, rp.limits, rp.weights)
+        finally:
+            grid.WORKING_ROUNDS = rounds
+        assert kept.ok and whole.ok
+        assert grid.holds(kept.postures, rp.limits)
+        assert kept.cost == pytest.approx(whole.cost, rel=1e-4)

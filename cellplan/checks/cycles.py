@@ -300,25 +300,21 @@ def fastest_cycle_s(loaded: model.LoadedCell, lr: LoadedRobot,
                     visits: Sequence[ZoneVisit], cycle_time_s: float | None = None
                     ) -> tuple[float, float]:
     """The planner's own numbers (``retime.timing``), the ones ``optimize`` refuses with: the
-    shortest cycle a timing is found for, and the bound below which none exists. They are equal
-    when every motion is a straight PTP move; a curved (recorded) motion's shortest timing is
-    searched only when ``cycle_time_s`` lies between the two (it costs a few solves)."""
+    cycle below which it refuses (``RobotGrid.refusal_steps``: the shortest cycle a timing is
+    found for, when the solver found every curve's) and the bound below which no timing exists.
+    They are equal when every motion is a straight PTP move; a curved (recorded) motion's
+    shortest timing is searched only when ``cycle_time_s`` is not below the bound (it costs a
+    few solves), as ``optimize`` searches it."""
     from cellplan.retime import RobotProblem
-    from cellplan.retime.timing import fastest_curves, robot_grid
+    from cellplan.retime.timing import searched_grid
 
     rp = RobotProblem(lr.cycle.robot_id, lr.cycle.trajectory.positions_deg,
                       list(classify_dwells(lr.cycle.operations, visits)),
                       model.limits_of(lr.specs), np.array([s.weight for s in lr.specs]))
-    mode = loaded.cell.options.mode
-    rg = robot_grid(rp, mode)
-    bound = rg.fastest_cycle_s
-    if (cycle_time_s is not None and bound <= cycle_time_s + 1e-9 and not rg.bound_exact
-            and mode != "sequential"):
-        fastest_curves(rg)
-        # a curve the solver could not time has only a slowed law, an upper bound: optimize
-        # then tries the cycle rather than refusing it, and so does the check
-        return (rg.found_cycle_s if rg.search_solved else bound), bound
-    return bound, bound
+    # on the grid as optimize puts it (``plan.cycle_time_of``)
+    total = -1 if cycle_time_s is None else int(np.floor(cycle_time_s / H_S + 1e-6))
+    rg = searched_grid(rp, loaded.cell.options.mode, total)
+    return rg.refusal_steps * H_S, rg.fastest_cycle_s
 
 
 def check_cycle_time(

@@ -117,6 +117,9 @@ def run(args: argparse.Namespace) -> int:
     fastest = max(result.fastest_cycle_s.values(), default=0.0)
     bound = max(result.fastest_cycle_bound_s.values(), default=0.0)
     at_least = "" if all(result.fastest_cycle_exact.values()) else (
+        " at most (the solver could not search the shortest timing of every recorded curve: a "
+        f"slowed timing is known; none exists below {bound:.3f} s)"
+        if not all(result.fastest_cycle_solved.values()) else
         f" (a timing for it was found; none exists below {bound:.3f} s)"
         if all(result.fastest_cycle_found.values()) else
         " at best (a lower bound)")

@@ -51,6 +51,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.interpolate import BSpline, CubicSpline, make_interp_spline
 
 from cellplan.iterations import ipopt_iterations
@@ -326,11 +327,15 @@ def _keep(key: tuple[Any, ...], solver: _Solver) -> _Solver:
     return solver
 
 
-def _curve_solver(path: MotionPath, n: int, kind: str) -> _Solver:
+def _curve_solver(path: MotionPath, n: int, kind: str, keep: NDArray[np.intp] | None = None
+                  ) -> _Solver:
     """IPOPT over samples ``0..n`` of one curved path: sample ``k``'s posture is the path's
     B-spline at ``s_k`` (CasADi's ``bspline`` node, exact derivatives), so the written posture
-    is exactly the solver's and every sample may move anywhere along the path."""
-    key = (path.key(), n, kind)
+    is exactly the solver's and every sample may move anywhere along the path. ``keep``: the
+    indices of the limit rows the solver holds (default all; ``_solve_curve``'s working set)."""
+    sel = None if keep is None else np.asarray(keep, dtype=np.int64)
+    key = (path.key(), n, kind, None if sel is None else hashlib.blake2b(
+        sel.tobytes(), digest_size=16).digest())
     hit = _SOLVERS.get(key)
     if hit is not None:
         _SOLVERS.move_to_end(key)
@@ -357,7 +362,10 @@ def _curve_solver(path: MotionPath, n: int, kind: str) -> _Solver:
     else:  # "fastest": be as far along the path as possible at every sample
         f = -fscale * ca.sum1(s)
     rows = [ca.repmat(inv[:, k], 1, d.shape[1]) * d for k, d in enumerate((d1, d2, d3))]
-    g = ca.vertcat(*(ca.vec(r) for r in rows), s[1:] - s[:-1])
+    limit_rows = ca.vertcat(*(ca.vec(r) for r in rows))
+    if sel is not None:
+        limit_rows = limit_rows[[int(i) for i in sel]]
+    g = ca.vertcat(limit_rows, s[1:] - s[:-1])
     ipopt = dict(_IPOPT)
     if kind == "fastest":  # R30's hardest curve needs 193; a jerky path that needs more gets
         ipopt["max_iter"] = FASTEST_MAX_ITER  # its slowed starting law (timing._held_law)
@@ -492,7 +500,14 @@ def solve_motion(
 
 def _solve_curve(path: MotionPath, n: int, limits: Limits, weights: Array, s0: Array,
                  lo: Array, hi: Array, fastest: bool) -> tuple[Array, str, int]:
-    sol = _curve_solver(path, n, "fastest" if fastest else "cost")
+    """IPOPT on the grid problem of a curve. The cost solve holds a working set of the limit
+    rows: those above ``WORKING_SHARE`` of their bound at the start and their neighbours, then
+    every row the solution comes near or past, solved again from it, until the solution holds
+    every row (``WORKING_ROUNDS``; then the whole problem). A solution of the rows kept that
+    holds the others is a solution of the whole problem, whose rows left out are inactive; the
+    records are checked against every row in ``solve_motion`` all the same. At R30's 49.992 s,
+    1–49 of its 3,690–14,490 rows come within 5 % of their bound, and the KKT system of the
+    whole problem (two entries per row) is what the solve's time goes into."""
     J = path.control.shape[1]
     rows = n + 1 + 2 * PAD
     orders = ((1, limits.velocity), (2, limits.acceleration), (3, limits.jerk))
@@ -503,8 +518,6 @@ def _solve_curve(path: MotionPath, n: int, limits: Limits, weights: Array, s0: A
     lim_rows = [np.tile(_bound(np.asarray(lim, dtype=float), order) * inv[:, order - 1],
                         rows - order) for order, lim in orders]
     ub = np.concatenate(lim_rows)
-    lbg = np.concatenate([-ub, np.zeros(n)])
-    ubg = np.concatenate([ub, np.full(n, np.inf)])
     if fastest:
         fscale = 1.0 / max(path.length * (n + 1), 1e-9)
     else:
@@ -513,10 +526,64 @@ def _solve_curve(path: MotionPath, n: int, limits: Limits, weights: Array, s0: A
         fscale = 1.0 / c0 if c0 > 1e-12 else 1.0
     p = np.concatenate([np.broadcast_to(np.asarray(weights, dtype=float), (J,)), [fscale],
                         inv.ravel(order="F")])
-    r = sol.fn(x0=s0, p=p, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
-    stats = sol.fn.stats()
-    x = np.maximum.accumulate(np.clip(np.asarray(r["x"]).ravel(), lo, hi))
-    return x, str(stats.get("return_status", "")), ipopt_iterations(stats)
+    kind = "fastest" if fastest else "cost"
+
+    def run(keep: NDArray[np.intp] | None, x0: Array) -> tuple[Array, str, int]:
+        sol = _curve_solver(path, n, kind, keep)
+        b = ub if keep is None else ub[keep]
+        r = sol.fn(x0=x0, p=p, lbx=lo, ubx=hi, lbg=np.concatenate([-b, np.zeros(n)]),
+                   ubg=np.concatenate([b, np.full(n, np.inf)]))
+        stats = sol.fn.stats()
+        x = np.maximum.accumulate(np.clip(np.asarray(r["x"]).ravel(), lo, hi))
+        return x, str(stats.get("return_status", "")), ipopt_iterations(stats)
+
+    if fastest:  # a time-optimal timing rides its limits: a working set took 4× as long
+        return run(None, s0)
+    share = _row_shares(path, s0, inv, ub)
+    keep_mask = _near(share, J)
+    iterations = 0
+    x = s0
+    for _ in range(WORKING_ROUNDS):
+        if keep_mask.all():
+            break
+        x, message, its = run(np.flatnonzero(keep_mask), x)
+        iterations += its
+        if message == "Infeasible_Problem_Detected":  # fewer rows than the whole problem
+            return x, message, iterations
+        if message not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+            break
+        share = _row_shares(path, x, inv, ub)
+        if not (share[~keep_mask] > 1.0).any():
+            return x, message, iterations
+        keep_mask |= _near(share, J)
+    x, message, its = run(None, s0)
+    return x, message, iterations + its
+
+
+WORKING_SHARE = 0.5
+"""A limit row joins the cost solve's working set once it reaches this share of its bound."""
+WORKING_ROUNDS = 4
+"""Solves of the working set before the whole problem is solved instead."""
+
+
+def _row_shares(path: MotionPath, s: Array, inv: Array, ub: Array) -> Array:
+    """Every limit row's value at ``s`` as a share of its bound, in the solver's row order."""
+    q = pad_records(path.at(s))
+    vals = np.concatenate([(np.abs(np.diff(q, n=k, axis=0)) * inv[:, k - 1]).ravel()
+                           for k in (1, 2, 3)])
+    out: Array = vals / np.maximum(ub, 1e-300)
+    return out
+
+
+def _near(share: Array, joints: int) -> NDArray[np.bool_]:
+    """The rows at ``WORKING_SHARE`` of their bound or more, and the rows of the same joint
+    and order two samples either side of them."""
+    hot: NDArray[np.bool_] = share >= WORKING_SHARE
+    out = hot.copy()
+    for k in (1, 2):
+        out[k * joints:] |= hot[: -k * joints]
+        out[: -k * joints] |= hot[k * joints:]
+    return out
 
 
 def pad_records(q: Array) -> Array:

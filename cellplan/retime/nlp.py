@@ -327,6 +327,9 @@ def _build(problem: CellProblem) -> _Built:
             "acceptable_tol": 1e-6,
             "mu_strategy": "adaptive",
             "linear_solver": "mumps",
+            # MUMPS's own scalings cost a third of R30's solve and change no iterate here
+            "mumps_permuting_scaling": 0,
+            "mumps_scaling": 0,
         },
     }
     solver = ca.nlpsol("retime", "ipopt", nlp, opts)

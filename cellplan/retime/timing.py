@@ -115,6 +115,13 @@ class RobotGrid:
         starting law slowed until it holds, and a cycle below it is tried, not refused)."""
         return all(m.straight or m.fast_solved for m in self.motions.values())
 
+    @property
+    def refusal_steps(self) -> int:
+        """Below this many records the cycle is refused: the bound, or the shortest timing
+        found when the solver found every curve's (a slowed law only bounds from above, so a
+        cycle below it is tried). The one rule ``plan_robots`` and ``cellplan check`` apply."""
+        return self.found_steps if self.searched and self.search_solved else self.min_steps
+
     def binding_motion(self) -> MotionPlan | None:
         return max(self.motions.values(), key=lambda m: m.n_floor, default=None)
 
@@ -570,6 +577,9 @@ class GridPlan:
     exact: dict[str, bool] = field(default_factory=dict)
     bound_s: dict[str, float] = field(default_factory=dict)
     found: dict[str, bool] = field(default_factory=dict)  # a timing at fastest_cycle_s exists
+    # False where the solver failed on some curve: fastest_cycle_s is then that curve's
+    # starting law slowed until it holds (``_held_law``), a loose upper bound
+    solved: dict[str, bool] = field(default_factory=dict)
 
     @property
     def cell_fastest_cycle_s(self) -> float:
@@ -578,6 +588,17 @@ class GridPlan:
     @property
     def cell_bound_s(self) -> float:
         return max(self.bound_s.values(), default=0.0)
+
+
+def searched_grid(rp: RobotProblem, mode: str, total_steps: int, search: bool | None = None
+                  ) -> RobotGrid:
+    """``robot_grid`` with its curves' shortest timings searched (``fastest_curves``) when
+    ``search``, by default whenever ``total_steps`` is not below the bound already."""
+    rg = robot_grid(rp, mode)
+    wanted = search if search is not None else rg.min_steps <= total_steps
+    if wanted and mode != "sequential":
+        fastest_curves(rg)
+    return rg
 
 
 def plan_robots(problems: list[RobotProblem], cycle_time_s: float, mode: str,
@@ -599,10 +620,7 @@ def plan_robots(problems: list[RobotProblem], cycle_time_s: float, mode: str,
     exact: dict[str, bool] = {}
     grids = []
     for rp in problems:
-        rg = robot_grid(rp, mode)
-        wanted = search if search is not None else rg.min_steps <= total
-        if wanted and mode != "sequential":
-            fastest_curves(rg)
+        rg = searched_grid(rp, mode, total, search)
         bound[rp.robot_id] = rg.fastest_cycle_s
         fastest[rp.robot_id] = rg.found_cycle_s
         exact[rp.robot_id] = rg.bound_exact
@@ -613,7 +631,9 @@ def plan_robots(problems: list[RobotProblem], cycle_time_s: float, mode: str,
             f"({worst.n_floor * H_S:.3f} s at least, {worst.binding} limit)" if worst else
             "dwells")
         grids.append(rg)
-    plan = GridPlan(out, fastest, binding, exact=exact, bound_s=bound, found=found)
+    plan = GridPlan(out, fastest, binding, exact=exact, bound_s=bound, found=found,
+                    solved={rp.robot_id: rg.search_solved
+                            for rp, rg in zip(problems, grids, strict=True)})
     for rp, rg in zip(problems, grids, strict=True):
         if rg.min_steps > total:
             plan.infeasible = (
@@ -622,7 +642,7 @@ def plan_robots(problems: list[RobotProblem], cycle_time_s: float, mode: str,
                 f"{binding[rp.robot_id]}) but the cycle time is {total * H_S:.3f} s: give "
                 f"cycle_time_s ≥ {rg.found_cycle_s:.3f}, or raise that limit")
             return plan
-        if rg.searched and rg.search_solved and rg.found_steps > total:
+        if rg.refusal_steps > total:
             # between the bound and the shortest timing found: the search is the grid problem
             # itself, pressed as far along every path as the limits allow; a plan here would
             # need a better local optimum than the search's, so it is refused, with both numbers
