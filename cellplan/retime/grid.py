@@ -36,6 +36,15 @@ sample may move anywhere on the path within one solve and the posture written is
 solver's: the limits hold on the file and the path is kept to the fit tolerance plus the chords'
 sagitta.
 
+Few limit rows matter at a cycle with slack: at R30's 49.992 s, 1–49 of a curve's 3,690–14,490
+rows come within 5 % of their bound, yet every row costs the interior-point method two entries
+of its KKT system. A curve's cost solve therefore holds a working set of the rows (those near
+their bound at the start, and every row its solution comes near or past, solved again from
+there) and ends only when its solution holds *every* row (``_solve_curve``). That is exact, not
+a retry: a solution of fewer rows that satisfies the rest is a solution of the whole problem,
+the rows left out being inactive. R30's 20 cost solves went from 3.8 s to 0.7 s, at the same
+cost. The fastest timing rides its limits, so its search keeps every row.
+
 Motions are independent: between two motions the robot holds its posture for at least
 ``MIN_GAP_STEPS`` records, so that no difference window spans two motions (the caller's duty,
 ``timing.py``). Solvers are built once per sample-count bucket and reused for every motion,
