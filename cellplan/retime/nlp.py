@@ -20,6 +20,12 @@ predicted energy plus a share of this cost (``energy_objective.blended_objective
 What the robot runs is the 12 ms resampling of this timing (``cellplan.resample``); the limits
 carry small margins (``DEFAULT_LIMIT_SCALE``, END_JERK_FACTOR at motion ends) because the two
 differ a little, and ``plan.solve_checked`` tightens them locally where an output still breaks one.
+
+Without zone constraints (a robot's share-out of its cycle, ``plan._curved_split``) IPOPT holds a
+working set of the limit rows, grown until its solution holds every row (``_working_set``, as
+``grid._solve_curve`` does): R30's 16,942 rows, of which 91 come within 10 % of their bound,
+cost 3.4 s; its working set of 1,611 rows costs 0.8 s for the same optimum. The zone search's
+joint NLPs keep every row, and the time limit each is built with.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from cellplan.iterations import ipopt_iterations
 from cellplan.retime.blocks import Block, blocks_of
@@ -81,7 +88,8 @@ class _Built:
     tighter limits reuses the solver: constraint rows are normalised by the robot's base limits.
     """
 
-    solver: Any
+    nlp: dict[str, Any] | None  # x, f, g; None when nothing is free
+    opts: dict[str, Any]
     robots: list[_RobotVars]
     x0: list[float]
     lbx: list[float]
@@ -90,6 +98,38 @@ class _Built:
     rows: list[tuple[Any, ...]]  # ("fixed", lbg, ubg) | ("limit", robot, quantity, lo, hi, ends)
     scale: float
     build_s: float
+    limit_rows: NDArray[np.bool_] = field(  # which rows of g are limit rows
+        default_factory=lambda: np.zeros(0, dtype=bool))
+    _solvers: dict[bytes, Any] = field(default_factory=dict)
+
+    @property
+    def solver(self) -> Any:
+        """IPOPT over every row (built on first use), or ``None`` when nothing is free."""
+        return None if self.nlp is None else self.subset(None)
+
+    def subset(self, keep: NDArray[np.intp] | None) -> Any:
+        """IPOPT over the rows ``keep`` (indices into g; ``None``: all), built once each."""
+        import casadi as ca
+
+        assert self.nlp is not None
+        key = b"all" if keep is None else hashlib.blake2b(
+            np.asarray(keep, dtype=np.int64).tobytes(), digest_size=16).digest()
+        hit = self._solvers.get(key)
+        if hit is None:
+            g = self.nlp["g"] if keep is None else self.nlp["g"][[int(i) for i in keep]]
+            if len(self._solvers) >= 8:
+                self._solvers.pop(next(k for k in self._solvers if k != b"all"), None)
+            hit = self._solvers[key] = ca.nlpsol("retime", "ipopt", {**self.nlp, "g": g},
+                                                 self.opts)
+        return hit
+
+    def g_values(self, x: Array) -> Array:
+        import casadi as ca
+
+        assert self.nlp is not None
+        if b"g_fn" not in self._solvers:
+            self._solvers[b"g_fn"] = ca.Function("g", [self.nlp["x"]], [self.nlp["g"]])
+        return np.asarray(self._solvers[b"g_fn"](x), dtype=float).ravel()
 
 
 _CACHE: OrderedDict[str, _Built] = OrderedDict()
@@ -124,14 +164,19 @@ def solve_nlp(problem: CellProblem, warm_start: Array | None = None) -> RetimeRe
     else:
         _CACHE.move_to_end(key)
     build_s = time.perf_counter() - t0
-    if built.solver is None:
+    if built.nlp is None:
         return _constant_result(problem, built.robots, t0)
     lbx, ubx, lbg, ubg = _bounds(built, problem)
     x0 = list(built.x0) if warm_start is None else list(np.clip(warm_start, lbx, ubx))
     t1 = time.perf_counter()
-    sol = built.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    if problem.constraints:  # the zone search's joint NLPs keep every row (and their limit)
+        solver = built.solver
+        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        stats = solver.stats()
+        iterations = ipopt_iterations(stats)
+    else:
+        sol, stats, iterations = _working_set(built, x0, lbx, ubx, lbg, ubg)
     t2 = time.perf_counter()
-    stats = built.solver.stats()
     ret = str(stats.get("return_status", ""))
     xs = np.array(sol["x"]).ravel()
     timings, knots = _timings(built.robots, xs)
@@ -144,9 +189,59 @@ def solve_nlp(problem: CellProblem, warm_start: Array | None = None) -> RetimeRe
         message=ret,
         build_s=build_s,
         solve_s=t2 - t1,
-        iterations=ipopt_iterations(stats),
+        iterations=iterations,
         x=xs,
     )
+
+
+WORKING_SHARE = 0.5
+"""A limit row joins the working set once it reaches this share of its bound (as in grid.py)."""
+WORKING_ROUNDS = 4
+
+
+def _working_set(built: _Built, x0: list[float], lbx: list[float], ubx: list[float],
+                 lbg: list[float], ubg: list[float]) -> tuple[Any, dict[str, Any], int]:
+    """IPOPT over a working set of the limit rows: those above ``WORKING_SHARE`` of their bound
+    at the start and their neighbours, then every row the solution comes near or past, solved
+    again from it, until the solution holds every row (else, after ``WORKING_ROUNDS``, every
+    row from the start). A solution of fewer rows that holds the others solves the whole
+    problem. R30: 1,611 of 16,942 rows, 0.8 s instead of 3.4 s (build and solve)."""
+    lb, ub = np.asarray(lbg, dtype=float), np.asarray(ubg, dtype=float)
+    limit = built.limit_rows
+    span = np.where(limit, np.maximum(np.abs(lb), np.abs(ub)), 1.0)
+
+    def near(x: Array) -> NDArray[np.bool_]:
+        hot: NDArray[np.bool_] = limit & (np.abs(built.g_values(x)) >= WORKING_SHARE * span)
+        out = hot.copy()
+        for k in (1, 2):  # rows of a limit block run along the knots of one joint
+            out[k:] |= hot[:-k]
+            out[:-k] |= hot[k:]
+        kept: NDArray[np.bool_] = out | ~limit
+        return kept
+
+    keep = near(np.asarray(x0, dtype=float))
+    iterations = 0
+    x = list(x0)
+    for _ in range(WORKING_ROUNDS):
+        if keep.all():
+            break
+        solver = built.subset(np.flatnonzero(keep))
+        sol = solver(x0=x, lbx=lbx, ubx=ubx, lbg=lb[keep], ubg=ub[keep])
+        stats = solver.stats()
+        iterations += ipopt_iterations(stats)
+        if _status(str(stats.get("return_status", ""))) is not Status.OK:
+            break
+        xs = np.asarray(sol["x"], dtype=float).ravel()
+        gv = built.g_values(xs)
+        tol = 1e-9 * span + 1e-12
+        if not (limit & ~keep & ((gv > ub + tol) | (gv < lb - tol))).any():
+            return sol, stats, iterations
+        keep |= near(xs)
+        x = list(xs)
+    solver = built.solver
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    stats = solver.stats()
+    return sol, stats, iterations + ipopt_iterations(stats)
 
 
 def _motions(robots: list[_RobotVars]) -> dict[str, list[tuple[int, int]]]:
@@ -221,7 +316,7 @@ def _build(problem: CellProblem) -> _Built:
 
     nx = len(lbx)
     if nx == 0:
-        return _Built(None, robots, [], [], [], {}, [], 1.0, time.perf_counter() - t0)
+        return _Built(None, {}, robots, [], [], [], {}, [], 1.0, time.perf_counter() - t0)
     # Large problems on MX: matrix-valued nodes make building (derivatives, sparsity) ~8x faster
     # than SX for the same solve time (R30: 1297 variables, 2.8 s -> 0.4 s). Small ones on SX,
     # whose scalar virtual machine evaluates about twice as fast per iteration.
@@ -332,9 +427,11 @@ def _build(problem: CellProblem) -> _Built:
             "mumps_scaling": 0,
         },
     }
-    solver = ca.nlpsol("retime", "ipopt", nlp, opts)
-    return _Built(solver, robots, x0, lbx, ubx, umax_base, rows, scale,
-                  time.perf_counter() - t0)
+    sizes = [int(part.numel()) for part in g]
+    limit = np.concatenate([np.full(n, row[0] == "limit") for n, row in zip(sizes, rows,
+                                                                            strict=True)])
+    return _Built(nlp, opts, robots, x0, lbx, ubx, umax_base, rows, scale,
+                  time.perf_counter() - t0, limit_rows=limit)
 
 
 def _local(problem: CellProblem, robot_id: str, quantity: str, lo: Array, hi: Array,
