@@ -21,11 +21,10 @@ What the robot runs is the 12 ms resampling of this timing (``cellplan.resample`
 carry small margins (``DEFAULT_LIMIT_SCALE``, END_JERK_FACTOR at motion ends) because the two
 differ a little, and ``plan.solve_checked`` tightens them locally where an output still breaks one.
 
-Without zone constraints (a robot's share-out of its cycle, ``plan._curved_split``) IPOPT holds a
-working set of the limit rows, grown until its solution holds every row (``_working_set``, as
-``grid._solve_curve`` does): R30's 16,942 rows, of which 91 come within 10 % of their bound,
+IPOPT holds a working set of the limit rows, grown until its solution holds every row
+(``_working_set``, as ``grid._solve_curve`` does): R30's 16,942 rows, of which 91 come within 10 % of their bound,
 cost 3.4 s; its working set of 1,611 rows costs 0.8 s for the same optimum. The zone search's
-joint NLPs keep every row, and the time limit each is built with.
+joint NLPs do the same (the four-robot example: 9.2 s -> 6.9 s, the same order and cost).
 """
 
 from __future__ import annotations
@@ -169,13 +168,8 @@ def solve_nlp(problem: CellProblem, warm_start: Array | None = None) -> RetimeRe
     lbx, ubx, lbg, ubg = _bounds(built, problem)
     x0 = list(built.x0) if warm_start is None else list(np.clip(warm_start, lbx, ubx))
     t1 = time.perf_counter()
-    if problem.constraints:  # the zone search's joint NLPs keep every row (and their limit)
-        solver = built.solver
-        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        stats = solver.stats()
-        iterations = ipopt_iterations(stats)
-    else:
-        sol, stats, iterations = _working_set(built, x0, lbx, ubx, lbg, ubg)
+    sol, stats, iterations = _working_set(built, x0, lbx, ubx, lbg, ubg,
+                                          float(problem.time_limit_s))
     t2 = time.perf_counter()
     ret = str(stats.get("return_status", ""))
     xs = np.array(sol["x"]).ravel()
@@ -200,12 +194,16 @@ WORKING_ROUNDS = 4
 
 
 def _working_set(built: _Built, x0: list[float], lbx: list[float], ubx: list[float],
-                 lbg: list[float], ubg: list[float]) -> tuple[Any, dict[str, Any], int]:
+                 lbg: list[float], ubg: list[float], time_limit_s: float
+                 ) -> tuple[Any, dict[str, Any], int]:
     """IPOPT over a working set of the limit rows: those above ``WORKING_SHARE`` of their bound
     at the start and their neighbours, then every row the solution comes near or past, solved
     again from it, until the solution holds every row (else, after ``WORKING_ROUNDS``, every
     row from the start). A solution of fewer rows that holds the others solves the whole
-    problem. R30: 1,611 of 16,942 rows, 0.8 s instead of 3.4 s (build and solve)."""
+    problem. R30: 1,611 of 16,942 rows, 0.8 s instead of 3.4 s (build and solve). Each solve
+    has the problem's time limit; past it, no further solve starts and a solution that breaks
+    a row left out is reported as ``Maximum_WallTime_Exceeded``."""
+    t0 = time.perf_counter()
     lb, ub = np.asarray(lbg, dtype=float), np.asarray(ubg, dtype=float)
     limit = built.limit_rows
     span = np.where(limit, np.maximum(np.abs(lb), np.abs(ub)), 1.0)
@@ -236,8 +234,12 @@ def _working_set(built: _Built, x0: list[float], lbx: list[float], ubx: list[flo
         tol = 1e-9 * span + 1e-12
         if not (limit & ~keep & ((gv > ub + tol) | (gv < lb - tol))).any():
             return sol, stats, iterations
+        if time.perf_counter() - t0 >= time_limit_s:
+            return sol, {**stats, "return_status": "Maximum_WallTime_Exceeded"}, iterations
         keep |= near(xs)
         x = list(xs)
+    if time.perf_counter() - t0 >= time_limit_s and iterations:
+        return sol, {**stats, "return_status": "Maximum_WallTime_Exceeded"}, iterations
     solver = built.solver
     sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     stats = solver.stats()
