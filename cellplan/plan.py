@@ -97,6 +97,37 @@ class Plan:
     fastest_cycle_exact: dict[str, bool] = field(default_factory=dict)
     fastest_cycle_found: dict[str, bool] = field(default_factory=dict)
     fastest_cycle_solved: dict[str, bool] = field(default_factory=dict)
+    # the cell with its zone order: robots wait at their entries for the robot ahead
+    # (``retime.timing.chained_cycle_steps``); None without zones or with events in motions
+    zone_order_fastest_s: float | None = None
+    zone_order_bound_s: float | None = None
+
+    @property
+    def cell_fastest_cycle_s(self) -> float:
+        """The shortest cycle the cell is known to run in: every robot's, and its zone order's."""
+        return max([*self.fastest_cycle_s.values(), self.zone_order_fastest_s or 0.0],
+                   default=0.0)
+
+    @property
+    def cell_bound_s(self) -> float:
+        """Below this no timing exists, whatever the zone order (the zone order's own bound,
+        ``zone_order_bound_s``, holds for that order only)."""
+        return max(self.fastest_cycle_bound_s.values(), default=0.0)
+
+    @property
+    def cell_found(self) -> bool:
+        """Whether the planner is known to reach ``cell_fastest_cycle_s``: not with a zone order,
+        whose figure is the grid's (the zone search's continuous model may need more: the
+        four-robot example plans at 6.6 s, not at 6.28 s, against 6.156 s; another order may
+        need less)."""
+        return all(self.fastest_cycle_found.values()) and (
+            self.zone_order_fastest_s is None
+            or self.zone_order_fastest_s < max(self.fastest_cycle_s.values(), default=0.0))
+
+    @property
+    def cell_exact(self) -> bool:
+        return self.cell_found and all(self.fastest_cycle_exact.values()) and (
+            self.cell_fastest_cycle_s <= self.cell_bound_s + 1e-9)
     fastest_cycle_bound_s: dict[str, float] = field(default_factory=dict)
     order: dict[str, Any] = field(default_factory=dict)
     """Recorded vs chosen zone order (``sequencing.choice``); empty without shared zones."""
@@ -174,7 +205,12 @@ def plan(
     zone_events: dict[str, list[Any]] = {}
     # The shortest feasible cycle first: a cycle below it is refused with the bound.
     progress("fastest cycle", 0, 1)
-    bound = grid_timing.plan_robots(problems, cycle_time, opts.mode, bound_only=True)
+    bounded = problems
+    if loaded.cell.zones:  # as the search sees them: a zone wait may shrink to nothing
+        from cellplan.sequencing.pipeline import search_inputs
+
+        bounded = search_inputs(loaded, cycles, problems, cycle_time)[0].robots
+    bound = grid_timing.plan_robots(bounded, cycle_time, opts.mode, bound_only=True)
     if bound.infeasible:
         raise InfeasibleError(bound.infeasible, field="cycle_time_s",
                               hint=f"this cell could run in {bound.cell_fastest_cycle_s:.3f} s"
@@ -199,6 +235,14 @@ def plan(
     progress("solve", 0, 1)
     zone_spec = (loaded.cell.zones, opts.zone_margin_s) if loaded.cell.zones else None
     robots, result, formulation = _realised(problem, result, zone_spec, progress, stage)
+    order_fastest = order_bound = None
+    if problem.constraints and opts.mode != "sequential":
+        grids = {rp.robot_id: grid_timing.searched_grid(rp, opts.mode, 0, search=True)
+                 for rp in problem.robots}
+        found = grid_timing.chained_cycle_steps(grids, problem.constraints)
+        least = grid_timing.chained_cycle_steps(grids, problem.constraints, floor=False)
+        if found is not None and least is not None:
+            order_fastest, order_bound = found * H_S, least * H_S
     for rid, fastest in list(bound.fastest_cycle_s.items()):
         if cycle_time < fastest:  # the search kept only a slowed law; this plan is shorter
             bound.fastest_cycle_s[rid] = cycle_time
@@ -229,6 +273,8 @@ def plan(
         fastest_cycle_bound_s=bound.bound_s,
         order=zone_report.order if zone_report else {},
         zone_events=zone_events,
+        zone_order_fastest_s=order_fastest,
+        zone_order_bound_s=order_bound,
     )
     for r in robots:
         r.fastest_cycle_s = bound.fastest_cycle_s.get(r.robot_id, float("nan"))

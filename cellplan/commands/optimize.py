@@ -46,7 +46,10 @@ def order_lines(order: dict[str, Any], sequence: dict[str, list[str]]) -> list[s
         was = recorded.get(zone)
         tail = "" if was is None else f" (recorded: {' -> '.join(was)})"
         lines.append(f"zone {zone}: {' -> '.join(robots)}{tail}")
-    if order.get("changed"):
+    if order.get("changed") and order.get("gain_pct") is None:  # the recorded order failed
+        lines.append(f"order changed: the recorded order has no cost to compare "
+                     f"({order.get('recorded_status', 'infeasible')} at this cycle time)")
+    elif order.get("changed"):
         lines.append(f"order changed: {order['gain_pct']:.2f} % lower cost than the recorded "
                      f"order (min_order_gain {100 * order['min_order_gain']:.2f} %)")
     elif order.get("kept_recorded"):
@@ -114,16 +117,19 @@ def run(args: argparse.Namespace) -> int:
         zone, rid = zone_robot.split(":", 1)
         print(f"warning: zone {zone} has no signals for {rid}: its KRL program does not book it",
               file=sys.stderr)
-    fastest = max(result.fastest_cycle_s.values(), default=0.0)
-    bound = max(result.fastest_cycle_bound_s.values(), default=0.0)
-    at_least = "" if all(result.fastest_cycle_exact.values()) else (
+    fastest = result.cell_fastest_cycle_s
+    bound = result.cell_bound_s
+    order = "" if result.cell_found or result.zone_order_fastest_s is None else (
+        " with its zone order at best (its motions at their shortest timings, waiting at the "
+        "zone entries: the zone search may need more)")
+    at_least = "" if result.cell_exact or order else (
         " at most (the solver could not search the shortest timing of every recorded curve: a "
         f"slowed timing is known; none exists below {bound:.3f} s)"
         if not all(result.fastest_cycle_solved.values()) else
         f" (a timing for it was found; none exists below {bound:.3f} s)"
-        if all(result.fastest_cycle_found.values()) else
+        if result.cell_found else
         " at best (a lower bound)")
-    print(f"this cell could run in {fastest:.3f} s{at_least}; it has "
+    print(f"this cell could run in {fastest:.3f} s{order}{at_least}; it has "
           f"{result.cycle_time_s:.3f} s")
     print(f"wrote {len(written)} files to {args.out} in {result.timings['total_s']:.2f} s")
     # Energy last: it is the figure users read (the acceleration cost is secondary, with unit).

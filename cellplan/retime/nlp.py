@@ -22,9 +22,10 @@ carry small margins (``DEFAULT_LIMIT_SCALE``, END_JERK_FACTOR at motion ends) be
 differ a little, and ``plan.solve_checked`` tightens them locally where an output still breaks one.
 
 IPOPT holds a working set of the limit rows, grown until its solution holds every row
-(``_working_set``, as ``grid._solve_curve`` does): R30's 16,942 rows, of which 91 come within 10 % of their bound,
-cost 3.4 s; its working set of 1,611 rows costs 0.8 s for the same optimum. The zone search's
-joint NLPs do the same (the four-robot example: 9.2 s -> 6.9 s, the same order and cost).
+(``_working_set``, as ``grid._solve_curve`` does): R30's 16,942 rows, of which 91 come within
+10 % of their bound, cost 3.4 s; its working set of 1,611 rows costs 0.8 s for the same
+optimum. The zone search's joint NLPs do the same (the four-robot example: 9.2 s -> 6.9 s, the
+same order and cost).
 """
 
 from __future__ import annotations

@@ -601,6 +601,52 @@ def searched_grid(rp: RobotProblem, mode: str, total_steps: int, search: bool | 
     return rg
 
 
+def chained_cycle_steps(grids: dict[str, RobotGrid], constraints: list[ZoneConstraint],
+                        floor: bool = True) -> int | None:
+    """The fewest records of the cell's cycle under a zone order: every robot's blocks at their
+    fewest records (``n_floor`` of a motion, else ``n_min``: a lower bound), each robot waiting
+    at the end of the block before its entry until the robot ahead has left, plus the margin
+    (earliest start, a longest path through the order's events). ``None`` when the order
+    deadlocks, or an event lies inside a motion (``segments: none``)."""
+    durations: dict[str, list[int]] = {}
+    at_stop: dict[str, dict[int, int]] = {}
+    for rid, rg in grids.items():
+        d = []
+        for i in range(len(rg.blocks)):
+            m = rg.motions.get(i)
+            n = (m.n_floor if floor else m.n_min) if m is not None else rg.steps.get(i, 0)
+            d.append(rg.gaps.get(i, 0) + n)
+        durations[rid] = d
+        at_stop[rid] = {b.stop: i for i, b in enumerate(rg.blocks)}
+    waits = {rid: [0] * len(d) for rid, d in durations.items()}
+
+    def end(rid: str, i: int) -> int:  # the end of block i, waits before it included
+        return sum(durations[rid][: i + 1]) + sum(waits[rid][:i])
+
+    for _ in range(len(constraints) + 2):
+        changed = False
+        for c in constraints:
+            if c.first_robot not in grids or c.second_robot not in grids:
+                continue
+            ia = at_stop[c.first_robot].get(c.first_leave_index)
+            ib = at_stop[c.second_robot].get(c.second_enter_index)
+            if ia is None or (ib is None and c.second_enter_index != 0):
+                return None
+            leave = end(c.first_robot, ia)
+            margin = int(np.ceil(c.margin_s / H_S - 1e-9))
+            if ib is None:  # entering at the very start of the cycle: it cannot wait
+                if leave + margin > 0:
+                    return None
+                continue
+            short = leave + margin - (end(c.second_robot, ib) + waits[c.second_robot][ib])
+            if short > 0:
+                waits[c.second_robot][ib] += short
+                changed = True
+        if not changed:
+            return max((sum(d) + sum(waits[rid]) for rid, d in durations.items()), default=0)
+    return None  # the waits still grow: the order deadlocks
+
+
 def plan_robots(problems: list[RobotProblem], cycle_time_s: float, mode: str,
                 stage: dict[str, tuple[Array, Array]] | None = None,
                 bound_only: bool = False,

@@ -1,0 +1,76 @@
+"""The shortest cycle of a cell with shared zones (issue 10): a robot's zone waits may shrink,
+so they are no part of its bound; and the cell's zone order chains the robots' fastest timings
+through its events (``retime.timing.chained_cycle_steps``)."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import json
+from pathlib import Path
+
+from cellplan import model
+from cellplan.cli import main
+from cellplan.plan import cycle_time_of, robot_problems
+from cellplan.retime.problem import ZoneConstraint
+from cellplan.retime.timing import chained_cycle_steps, plan_robots, searched_grid
+from cellplan.sequencing.pipeline import search_inputs
+
+CELLS = Path(__file__).resolve().parents[1] / "examples" / "cells"
+
+
+def _at(cell: str, cycle_time_s: float, tmp_path: Path) -> Path:
+    text = (CELLS / cell).read_text(encoding="utf-8")
+    lines = [ln for ln in text.splitlines() if not ln.startswith("cycle_time_s")]
+    out = CELLS / f".test_{tmp_path.name}_{cell}"  # beside the cell: its sources are relative
+    out.write_text(f"cycle_time_s: {cycle_time_s}\n" + "\n".join(lines) + "\n", encoding="utf-8")
+    return out
+
+
+def test_a_cycle_below_the_recorded_waits_is_planned_not_refused(tmp_path: Path) -> None:
+    """R3 of the three-robot cell waits 3.5 s for R2 in its recording; counting that wait, it
+    "needs" 4.956 s, and 4.5 s was refused with that false bound. The wait may shrink: planned,
+    every zone kept."""
+    cell = _at("three_robots_two_zones.yaml", 4.5, tmp_path)
+    try:
+        so, se = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
+            code = main(["optimize", str(cell), "--out", str(tmp_path / "out"), "--no-plots"])
+    finally:
+        cell.unlink()
+    assert code == 0, se.getvalue()
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert rep["fastest_cycle_bound_s"] < 4.5
+    assert rep["fastest_cycle_zone_order_s"] <= 4.5
+    assert rep["fastest_cycle_found"] is False  # a grid figure, not one the search reached
+    assert "with its zone order at best" in so.getvalue()
+    for r in rep["robots"].values():
+        assert r["duration_s"] == 4.5
+
+
+def test_the_zone_order_chains_the_robots_and_a_deadlock_has_no_cycle() -> None:
+    loaded = model.load_cell(CELLS / "three_robots_two_zones.yaml")
+    cycles, problems = robot_problems(loaded)
+    ct = cycle_time_of(loaded, cycles)
+    base, _, _ = search_inputs(loaded, cycles, problems, ct)
+    grids = {rp.robot_id: searched_grid(rp, "full", 0, search=True) for rp in base.robots}
+    alone = plan_robots(base.robots, 1e6, "full", bound_only=True)
+    free = chained_cycle_steps(grids, [])
+    assert free is not None
+    assert abs(free * 0.012 - alone.cell_fastest_cycle_s) < 1e-9  # no order: the slowest robot
+    r1, r2 = grids["R1"], grids["R2"]
+    stops1 = [b.stop for b in r1.blocks]
+    stops2 = [b.stop for b in r2.blocks]
+    # R2 enters after R1's last block but one ends: R2 waits for all of R1 before it
+    c = ZoneConstraint("R1", stops1[-2], "R2", stops2[0], margin_s=0.1)
+    chained = chained_cycle_steps(grids, [c])
+    assert chained is not None and chained > free
+    lower = chained_cycle_steps(grids, [c], floor=False)
+    assert lower is not None and lower <= chained
+    # and R1 entering after R2 has left, while R2 waits for R1: no schedule
+    back = ZoneConstraint("R2", stops2[-2], "R1", stops1[0], margin_s=0.1)
+    assert chained_cycle_steps(grids, [c, back]) is None
+    # an event inside a motion has no block boundary to wait at
+    inside = dataclasses.replace(c, second_enter_index=r2.blocks[0].stop - 1)
+    assert chained_cycle_steps(grids, [inside]) is None
