@@ -113,6 +113,8 @@ def check_result_view(page: Any) -> None:
     assert "Solve_Succeeded" not in rows.nth(0).inner_text()
     assert "recorded order" in rows.nth(1).inner_text()
     assert "proven best" in page.inner_text("#search-summary")
+    summary = page.inner_text("#result-summary")
+    assert "cycle time 3.6 s, it could run in 2.412 s" in summary, summary  # the slack
     assert page.locator("#orders tr.chosen").count() == 1
     assert "deadlock" in rows.nth(3).inner_text()
     savings = page.locator("#savings tbody tr[data-robot=R1]").inner_text()

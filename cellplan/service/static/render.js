@@ -304,6 +304,10 @@ function summaryText(report) {
   if (model) parts.push(`model ${model}`);
   parts.push(`cell ${report.cell ?? "?"}`, `${robots.length} robot${robots.length === 1 ? "" : "s"}`,
     `cycle time ${fmt(report.cycle_time_s)} s`);
+  // The slack (issue 10): the shortest cycle this cell is known to run in, next to the given one.
+  if (isNum(report.fastest_cycle_s) && report.fastest_cycle_s > 0) {
+    parts.push(`it could run in ${fmt(report.fastest_cycle_s)} s${report.fastest_cycle_found === false ? " at best" : ""}`);
+  }
   const saving = savingPct(orig, opt);
   if (saving !== null) parts.push(`acceleration cost ${pct(saving)} lower in total`);
   const t = report.timings;
