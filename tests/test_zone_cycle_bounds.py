@@ -10,6 +10,8 @@ import io
 import json
 from pathlib import Path
 
+import numpy as np
+
 from cellplan import model
 from cellplan.cli import main
 from cellplan.plan import cycle_time_of, robot_problems
@@ -74,3 +76,38 @@ def test_the_zone_order_chains_the_robots_and_a_deadlock_has_no_cycle() -> None:
     # an event inside a motion has no block boundary to wait at
     inside = dataclasses.replace(c, second_enter_index=r2.blocks[0].stop - 1)
     assert chained_cycle_steps(grids, [inside]) is None
+
+
+def _inside_z1(q: np.ndarray) -> np.ndarray:
+    """The thesis cell's Z1: joint 2 in [-60, -30] and joint 3 in [30, 60] (its box)."""
+    return (q[:, 1] >= -60) & (q[:, 1] <= -30) & (q[:, 2] >= 30) & (q[:, 2] <= 60)
+
+
+def test_zone_events_inside_motions_are_kept_on_the_grid(tmp_path: Path) -> None:
+    """``segments: none`` puts the zone events inside the motions: the grid bounds those
+    motions' samples (the robot leaving is past its posture from a record on, the one entering
+    not yet past its own), instead of falling back to the knot NLP and its checked resampling.
+    Read back from the EMI files: never both in Z1, and 0.1 s between one leaving and the
+    other entering."""
+    from cellplan.io import emi
+
+    text = (CELLS / "thesis_two_robots.yaml").read_text(encoding="utf-8")
+    cell = CELLS / f".test_{tmp_path.name}_none.yaml"
+    cell.write_text(text.replace("options:\n", "options:\n  segments: none\n"), encoding="utf-8")
+    try:
+        so, se = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
+            code = main(["optimize", str(cell), "--out", str(tmp_path / "out"), "--no-plots"])
+    finally:
+        cell.unlink()
+    assert code == 0, se.getvalue()
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert {r["formulation"] for r in rep["robots"].values()} == {"grid"}
+    inside = {rid: _inside_z1(emi.read(tmp_path / "out" / f"{rid}.emi").trajectory.positions_deg)
+              for rid in ("R1", "R2")}
+    assert inside["R1"].any() and inside["R2"].any()
+    assert not (inside["R1"] & inside["R2"]).any()
+    first, second = sorted(inside, key=lambda r: int(np.flatnonzero(inside[r])[0]))
+    left = int(np.flatnonzero(inside[first])[-1])
+    entered = int(np.flatnonzero(inside[second])[0])
+    assert (entered - left) * 0.012 >= 0.1 - 1e-9

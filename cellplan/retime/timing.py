@@ -56,6 +56,9 @@ class MotionPlan:
     n_fast: int = 0  # a curve's shortest timing found (0: not searched); exact for a line
     fast: Array | None = None  # that timing: ``s`` at samples 0..n_fast (a feasible point)
     fast_solved: bool = True  # False: ``fast`` is the slowed starting law, not the search's
+    # zone events inside the motion (``_zoned``): per-sample bounds on ``s``, or None
+    lower: Array | None = None
+    upper: Array | None = None
 
     @property
     def n_floor(self) -> int:
@@ -472,7 +475,7 @@ def stage_guess(q: Array, start: int, stop: int, path: grid.MotionPath, n: int, 
     return np.asarray(np.maximum.accumulate(out), dtype=float)
 
 
-_MOTION_CACHE: dict[tuple[bytes, int, bytes], grid.GridSolution] = {}
+_MOTION_CACHE: dict[tuple[bytes, int, bytes, bytes], grid.GridSolution] = {}
 
 
 def assemble(rg: RobotGrid, total_steps: int, tail: int) -> RobotRecords:
@@ -501,16 +504,18 @@ def assemble(rg: RobotGrid, total_steps: int, tail: int) -> RobotRecords:
             k += b.stop - b.start
         else:
             m = rg.motions[i]
-            key = (m.path.key(), m.n, lim_key)
+            bounded = m.lower is not None or m.upper is not None
+            key = (m.path.key(), m.n, lim_key, _bounds_key(m))
             sol = _MOTION_CACHE.get(key)
             if sol is None:
                 guess = (original_guess(q[b.start : b.stop + 1], m.path, m.n)
                          if rg.stage is None else
                          stage_guess(q, b.start, b.stop, m.path, m.n, *rg.stage))
-                sol = grid.solve_motion(m.path, m.n, rp.limits, rp.weights, guess=guess)
+                sol = grid.solve_motion(m.path, m.n, rp.limits, rp.weights, guess=guess,
+                                        lower=m.lower, upper=m.upper)
                 iterations += sol.iterations
                 solve_s += sol.solve_s
-                if not sol.ok and m.fast is not None and m.n >= m.n_fast:
+                if not sol.ok and m.fast is not None and m.n >= m.n_fast and not bounded:
                     sol = _kept_fastest(m, rp)
                 if sol.ok:
                     if len(_MOTION_CACHE) > 512:
@@ -532,6 +537,13 @@ def assemble(rg: RobotGrid, total_steps: int, tail: int) -> RobotRecords:
     assert len(records) == total_steps + 1, (len(records), total_steps)
     return RobotRecords(records, np.array(knots, dtype=int), np.array(times), None,
                         iterations, solve_s)
+
+
+def _bounds_key(m: MotionPlan) -> bytes:
+    if m.lower is None and m.upper is None:
+        return b""
+    parts = [np.zeros(0) if a is None else a for a in (m.lower, m.upper)]
+    return np.concatenate([[len(parts[0])], *parts]).tobytes()
 
 
 def _kept_fastest(m: MotionPlan, rp: RobotProblem) -> grid.GridSolution:
@@ -760,8 +772,11 @@ def _zoned(problems: list[RobotProblem], grids: list[RobotGrid], total: int,
     """A cell with a zone order: blocks timed as in the continuous solve (``staged_steps``),
     then every event constraint checked on the integer records and, where rounding broke it,
     repaired: the entering robot's block before the entry gets the missing records, taken from
-    its entering motion, so no later event moves. The records then keep the order with its
-    margin by construction (the caller still checks the occupancy)."""
+    its entering motion, so no later event moves. An event inside a motion (``segments:
+    none``) becomes bounds on that motion's samples (``_inside``): the robot leaving is past
+    the posture from a record on, the robot entering not yet past its posture until the other
+    has left plus the margin. The records then keep the order with its margin by construction
+    (the caller still checks the occupancy)."""
     by_id = {rp.robot_id: rg for rp, rg in zip(problems, grids, strict=True)}
     tails: dict[str, int] = {}
     ends: dict[str, Array] = {}
@@ -775,10 +790,18 @@ def _zoned(problems: list[RobotProblem], grids: list[RobotGrid], total: int,
             if a is None or b is None:
                 continue
             la = _event_step(a, ends[c.first_robot], c.first_leave_index, True)
+            if la is None:
+                inside = _inside(a, ends[c.first_robot], c.first_leave_index)
+                if inside is None:
+                    broken = f"a zone event of {c.first_robot} at record {c.first_leave_index}"
+                    break
+                la = (inside[2], -1)
             eb = _event_step(b, ends[c.second_robot], c.second_enter_index, False)
-            if la is None or eb is None:
-                broken = f"a zone event of {c.second_robot} or {c.first_robot} inside a motion"
-                break
+            if eb is None:  # inside a motion: bounded below, once the steps are settled
+                if _inside(b, ends[c.second_robot], c.second_enter_index) is None:
+                    broken = f"a zone event of {c.second_robot} at record {c.second_enter_index}"
+                    break
+                continue
             short = la[0] + int(np.ceil(c.margin_s / H_S - 1e-9)) - eb[0]
             if short <= 0:
                 continue
@@ -795,6 +818,8 @@ def _zoned(problems: list[RobotProblem], grids: list[RobotGrid], total: int,
             broken = "repaired"
         if broken != "repaired":
             break
+    if broken is None:
+        broken = _bound_inside(by_id, ends, constraints)
     for rp, rg in zip(problems, grids, strict=True):
         if broken is not None or tails[rp.robot_id] < 0:
             plan.robots[rp.robot_id] = RobotRecords(
@@ -803,6 +828,72 @@ def _zoned(problems: list[RobotProblem], grids: list[RobotGrid], total: int,
             continue
         plan.robots[rp.robot_id] = assemble(rg, total, tails[rp.robot_id])
     return plan
+
+
+def _inside(rg: RobotGrid, ends: Array, index: int) -> tuple[int, float, int] | None:
+    """For recorded posture ``index`` strictly inside a motion block: the block, the posture's
+    position ``s`` on the motion's path, and the record at which the continuous solve passes
+    it (rounded up, within the motion's samples); ``None`` elsewhere."""
+    for i, b in enumerate(rg.blocks):
+        m = rg.motions.get(i)
+        if m is None or not b.start < index < b.stop:
+            continue
+        q = rg.problem.positions_deg
+        pts = q[b.start : index + 1]
+        if m.path.straight:
+            d = m.path.coef[0, 1]
+            s = float(np.clip((q[index] - m.path.start) @ d, 0.0, m.path.length))
+        else:
+            s = float(min(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum(), m.path.length))
+        first = int(ends[i]) - m.n
+        if rg.stage is None:
+            return None
+        t = float(np.interp(index, rg.stage[0].astype(float), rg.stage[1]))
+        k = int(np.clip(np.ceil(t / H_S - 1e-9), first + 1, int(ends[i])))
+        return i, s, k
+    return None
+
+
+def _bound_inside(by_id: dict[str, RobotGrid], ends: dict[str, Array],
+                  constraints: list[ZoneConstraint]) -> str | None:
+    """Per-sample bounds for the zone events inside motions (``_inside``); why not, if not."""
+    for rg in by_id.values():
+        for m in rg.motions.values():
+            m.lower = m.upper = None
+    for c in constraints:
+        a, b = by_id.get(c.first_robot), by_id.get(c.second_robot)
+        if a is None or b is None:
+            continue
+        la = _event_step(a, ends[c.first_robot], c.first_leave_index, True)
+        leave = la[0] if la is not None else None
+        ia = _inside(a, ends[c.first_robot], c.first_leave_index)
+        if la is None and ia is not None:
+            i, s, k = ia
+            m = a.motions[i]
+            first = int(ends[c.first_robot][i]) - m.n
+            if m.lower is None:
+                m.lower = np.zeros(m.n + 1)
+            m.lower[k - first :] = np.maximum(m.lower[k - first :], s)
+            leave = k
+        ib = _inside(b, ends[c.second_robot], c.second_enter_index)
+        if ib is None or leave is None:
+            continue
+        j, s, _ = ib
+        m = b.motions[j]
+        first = int(ends[c.second_robot][j]) - m.n
+        until = leave + int(np.ceil(c.margin_s / H_S - 1e-9)) - first  # samples before entry
+        if until > m.n:
+            return (f"{c.second_robot} reaches record {c.second_enter_index} at the end of its "
+                    f"motion, before {c.first_robot} has left")
+        if until > 0:
+            if m.upper is None:
+                m.upper = np.full(m.n + 1, m.path.length)
+            m.upper[:until] = np.minimum(m.upper[:until], s)
+    for rg in by_id.values():
+        for m in rg.motions.values():
+            if m.lower is not None and m.upper is not None and (m.lower > m.upper).any():
+                return "a motion must be past a zone event and before another at once"
+    return None
 
 
 CURVED_RETRIES = 3
