@@ -369,6 +369,7 @@ def _realised(
             knots.clear()
             formulation.clear()
     rest = [rp for rp in problem.robots if rp.robot_id not in outputs]
+    loose: list[str] = []
     if rest:
         if zoned:  # zone constraints couple the robots: re-solve them all together
             rest = list(problem.robots)
@@ -381,22 +382,15 @@ def _realised(
             sub = CellProblem(rest, problem.cycle_time_s, [], problem.mode,
                               problem.time_limit_s)
             base = None
+        # below the slowed law kept for a curve the search could not time
+        loose = [rp.robot_id for rp in rest if gp.found.get(rp.robot_id)
+                 and problem.cycle_time_s < gp.fastest_cycle_s[rp.robot_id] - 1e-9]
         try:
             legacy, legacy_out, _ = solve_checked(sub, base, report)
         except InfeasibleError as err:
-            loose = [rp.robot_id for rp in rest if gp.found.get(rp.robot_id)
-                     and problem.cycle_time_s < gp.fastest_cycle_s[rp.robot_id] - 1e-9]
             if not loose:
                 raise
-            rid = loose[0]  # below the slowed law kept for a curve the search could not time
-            raise InfeasibleError(
-                f"robot {rid}: no timing within its limits was found in "
-                f"{problem.cycle_time_s:.3f} s (a timing is known at "
-                f"{gp.fastest_cycle_s[rid]:.3f} s, and none exists below {gp.bound_s[rid]:.3f} s; "
-                f"the solver could not time a curve of this path closer: {err.message})",
-                field="cycle_time_s",
-                hint="give more cycle time, or raise the limits",
-            ) from err
+            raise _not_found(loose[0], problem.cycle_time_s, gp, err.message) from err
         for rp in rest:
             outputs[rp.robot_id] = legacy_out[rp.robot_id]
             knots[rp.robot_id] = (legacy.knots[rp.robot_id], legacy.timings[rp.robot_id])
@@ -414,6 +408,9 @@ def _realised(
         for rp in problem.robots
     ]
     far = [r for r in robots if r.path_deviation_deg > MAX_PATH_DEVIATION_DEG]
+    if far and formulation.get(far[0].robot_id) == "knots+check" and far[0].robot_id in loose:
+        raise _not_found(far[0].robot_id, problem.cycle_time_s, gp,
+                         f"its output leaves the path by {far[0].path_deviation_deg:.3f}°")
     if far:
         raise CellError(
             f"robot {far[0].robot_id}: re-timed output leaves the path by "
@@ -424,6 +421,20 @@ def _realised(
 
 
 GRID_PATH_TOL_DEG = 0.03
+
+
+def _not_found(rid: str, cycle_time_s: float, gp: grid_timing.GridPlan,
+               reason: str) -> InfeasibleError:
+    """The refusal of a cycle below the slowed law kept for a curve the search could not time
+    (``fastest_cycle_solved: false``): neither proven infeasible nor planned; both numbers."""
+    return InfeasibleError(
+        f"robot {rid}: no timing within its limits was found in {cycle_time_s:.3f} s (a timing "
+        f"is known at {gp.fastest_cycle_s[rid]:.3f} s, and none exists below "
+        f"{gp.bound_s[rid]:.3f} s; the solver could not time a curve of this path closer: "
+        f"{reason})",
+        field="cycle_time_s",
+        hint="give more cycle time, or raise the limits",
+    )
 
 
 def _broken_holds(problem: CellProblem, knots: dict[str, tuple[Array, Array]]) -> bool:

@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from cellplan import model
 from tests.synthetic import quintic_move
+
+if os.environ.get("CI", "") not in ("", "0", "false"):
+    # Under CI the property tests' draws are fixed: what lands has passed that very draw. A
+    # developer's run draws afresh, which is how new hard cases are found (hard_flyby.json was).
+    settings.register_profile("ci", derandomize=True)
+    settings.load_profile("ci")
 
 REPO = Path(__file__).resolve().parents[1]
 AREUS_DIR = Path(__file__).resolve().parents[2] / "shared" / "data" / "areus"

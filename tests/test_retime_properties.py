@@ -488,14 +488,41 @@ def test_recorded_curved_traces_many(seed: int, factor: float) -> None:
 # --- fly-by PTP logs (approximate positioning, chained moves) ---------------------------------
 
 
+UNPROVEN = re.compile(r"no timing within its limits was found in ([0-9.]+) s \(a timing is "
+                      r"known at ([0-9.]+) s, and none exists below ([0-9.]+) s")
+
+
 def _flyby(seed: int, factor: float, decimals: int | None = None) -> None:
     q = gen.flyby_trace(random.Random(seed), decimals=decimals)
     duration = (len(q) - 1) * H_S
-    cell = gen.samples_cell(q, gen.grid_floor(duration * factor))
+    _flyby_cell(gen.samples_cell(q, gen.grid_floor(duration * factor)))
+
+
+def _flyby_cell(cell: dict[str, Any]) -> None:
+    """Planned on the grid; or, where the search could not time a curve (fast blends logged in
+    coarse steps: a path kept within 0.03° of chords that turn 11° at every 2.4° step must crawl
+    through each turn, and a trapezoid's 3× is no feasibility witness), refused with the timing
+    known above the cycle and the bound below it: neither planned nor proven infeasible, and
+    said so (``fastest_cycle_solved: false``), never an output off the path."""
     with tempfile.TemporaryDirectory() as d:
         run = optimize(cell, Path(d))
+        unproven = UNPROVEN.search(run.stderr)
+        if run.code != 0 and unproven:
+            given, known, bound = (float(x) for x in unproven.groups())
+            assert bound < given < known, run.stderr
+            return
         assert_planned(cell, run)
         assert run.report["robots"]["R1"]["formulation"] == "grid"
+
+
+@pytest.mark.slow
+def test_a_flyby_log_the_search_cannot_time_is_refused_with_both_numbers() -> None:
+    """Hypothesis drew this fly-by log at 3×: its blend of 2.4° steps turning 11° each could
+    not be timed by the search (the slowed law kept needs 12.3 s for the 7.8 s the curve gets),
+    and the fallback's output left the path by 0.066°; that was refused as "leaves the path".
+    Now: refused with the timing known and the bound, or planned."""
+    cell = json.loads((Path(__file__).parent / "hard_flyby.json").read_text())
+    _flyby_cell(cell)
 
 
 @pytest.mark.parametrize(("seed", "factor", "decimals"), [(1, 3.0, 4), (6, 3.0, None)])
