@@ -209,12 +209,15 @@ def plan(
     if loaded.cell.zones:  # as the search sees them: a zone wait may shrink to nothing
         from cellplan.sequencing.pipeline import search_inputs
 
-        bounded = search_inputs(loaded, cycles, problems, cycle_time)[0].robots
+        base, shared, _ = search_inputs(loaded, cycles, problems, cycle_time)
+        bounded = base.robots
     bound = grid_timing.plan_robots(bounded, cycle_time, opts.mode, bound_only=True)
     if bound.infeasible:
         raise InfeasibleError(bound.infeasible, field="cycle_time_s",
                               hint=f"this cell could run in {bound.cell_fastest_cycle_s:.3f} s"
                               + ("" if all(bound.found.values()) else " at best"))
+    if loaded.cell.zones and opts.mode != "sequential":
+        _refuse_if_no_order_fits(base, shared, opts.zone_margin_s, cycle_time)
     if loaded.cell.zones:
         search_s = None if limit is None else max(
             limit * (1 - SEARCH_RESERVE) - (time.perf_counter() - t0), 0.0)
@@ -364,7 +367,7 @@ def _realised(
     if zoned and len(outputs) == len(problem.robots):
         assert zone_spec is not None
         if zones.check_occupancy(outputs, zone_spec[0], zone_spec[1]) or _broken_holds(
-                problem, knots):
+                problem, knots, outputs):
             outputs.clear()
             knots.clear()
             formulation.clear()
@@ -421,6 +424,47 @@ def _realised(
 
 
 GRID_PATH_TOL_DEG = 0.03
+ORDER_BOUND_MAX_ORDERS = 720
+"""Zone orders few enough to bound each one before the search (each is a longest path)."""
+
+
+def _refuse_if_no_order_fits(base: CellProblem, shared: list[Any], margin_s: float,
+                             cycle_time_s: float) -> None:
+    """A proof of infeasibility for a zone cell, when there is one: with every zone order,
+    the robots' blocks at their shortest times and each robot waiting at its zone entries for
+    the robot ahead (``retime.timing.chained_cycle_steps``, a lower bound of every timing of
+    that order) need more than the cycle. Skipped when an order has an event inside a motion
+    or there are more than ``ORDER_BOUND_MAX_ORDERS`` orders."""
+    from cellplan.sequencing.orders import all_orders, count_orders
+    from cellplan.sequencing.search import problem_for
+
+    if not shared or count_orders(shared) > ORDER_BOUND_MAX_ORDERS:
+        return
+    grids = {rp.robot_id: grid_timing.robot_grid(rp, base.mode) for rp in base.robots}
+    total = round(cycle_time_s / H_S)
+    best: tuple[int, str] | None = None
+    for order in all_orders(shared):
+        cons = problem_for(base, order, shared, margin_s).constraints
+        steps = grid_timing.chained_cycle_steps(grids, cons, floor=False)
+        if steps is None:
+            if grid_timing.deadlocks(grids, cons):
+                continue  # this order cannot be run at all
+            return  # an event inside a motion: no bound here
+        if steps <= total:
+            return
+        if best is None or steps < best[0]:
+            best = (steps, order.label)
+    if best is None:
+        return  # every order deadlocks: the search says so
+    raise InfeasibleError(
+        f"no zone order fits the cycle time {cycle_time_s:.3f} s: with the best order "
+        f"({best[1]}) the cell needs at least {best[0] * H_S:.3f} s (every motion at its "
+        f"shortest time, each robot waiting at its zone entries for the robot ahead plus the "
+        f"margin)",
+        field="cycle_time_s",
+        hint=f"give cycle_time_s ≥ {best[0] * H_S:.3f}, a smaller zone_margin_s, or change "
+        "the zones",
+    )
 
 
 def _not_found(rid: str, cycle_time_s: float, gp: grid_timing.GridPlan,
@@ -437,18 +481,29 @@ def _not_found(rid: str, cycle_time_s: float, gp: grid_timing.GridPlan,
     )
 
 
-def _broken_holds(problem: CellProblem, knots: dict[str, tuple[Array, Array]]) -> bool:
+def _broken_holds(problem: CellProblem, knots: dict[str, tuple[Array, Array]],
+                  records: dict[str, Array]) -> bool:
     """Does an output pass a zone constraint's posture too early? Checked where the posture is
     an operation boundary of the output (a knot): where the controller books and releases
-    (``cellplan.segments``), which the occupancy of the records alone does not show."""
-    def time_at(robot: str, index: int) -> float | None:
+    (``cellplan.segments``), which the occupancy of the records alone does not show. The robot
+    leaving has left when it reaches its posture; the one entering enters when it moves on from
+    its own (it may hold it first, waiting)."""
+    def time_at(robot: str, index: int, depart: bool) -> float | None:
         k, t = knots[robot]
         hit = np.flatnonzero(k == index)
-        return float(t[hit[0]]) if len(hit) else None
+        if not len(hit):
+            return None
+        at = float(t[hit[0]])
+        if not depart:
+            return at
+        q = records[robot]
+        i = round(at / H_S)
+        moved = np.flatnonzero(np.abs(q[i:] - q[i]).max(axis=1) > 1e-9)
+        return (i + int(moved[0]) - 1) * H_S if len(moved) else at
 
     for c in problem.constraints:
-        leave = time_at(c.first_robot, c.first_leave_index)
-        enter = time_at(c.second_robot, c.second_enter_index)
+        leave = time_at(c.first_robot, c.first_leave_index, False)
+        enter = time_at(c.second_robot, c.second_enter_index, True)
         if leave is not None and enter is not None and enter - leave < c.margin_s - 1e-6:
             return True
     return False

@@ -613,6 +613,16 @@ def searched_grid(rp: RobotProblem, mode: str, total_steps: int, search: bool | 
     return rg
 
 
+def deadlocks(grids: dict[str, RobotGrid], constraints: list[ZoneConstraint]) -> bool:
+    """Whether ``chained_cycle_steps`` has no answer because the order deadlocks (every event
+    on a block boundary), not because an event lies inside a motion."""
+    stops = {rid: {b.stop for b in rg.blocks} | {0} for rid, rg in grids.items()}
+    on_blocks = all(c.first_leave_index in stops.get(c.first_robot, set())
+                    and c.second_enter_index in stops.get(c.second_robot, set())
+                    for c in constraints)
+    return on_blocks and chained_cycle_steps(grids, constraints, floor=False) is None
+
+
 def chained_cycle_steps(grids: dict[str, RobotGrid], constraints: list[ZoneConstraint],
                         floor: bool = True) -> int | None:
     """The fewest records of the cell's cycle under a zone order: every robot's blocks at their
@@ -650,7 +660,8 @@ def chained_cycle_steps(grids: dict[str, RobotGrid], constraints: list[ZoneConst
                 if leave + margin > 0:
                     return None
                 continue
-            short = leave + margin - (end(c.second_robot, ib) + waits[c.second_robot][ib])
+            gap = grids[c.second_robot].gaps.get(ib + 1, 0)  # held before the entering block
+            short = leave + margin - (end(c.second_robot, ib) + waits[c.second_robot][ib] + gap)
             if short > 0:
                 waits[c.second_robot][ib] += short
                 changed = True
@@ -756,11 +767,12 @@ def staged_steps(rg: RobotGrid, total: int, knots: Array, times: Array) -> tuple
 
 
 def _event_step(rg: RobotGrid, ends: Array, index: int, leave: bool) -> tuple[int, int] | None:
-    """The record at which the robot leaves (``leave``) or starts towards (else) the recorded
-    posture ``index``, and the block ending there; ``None`` when it is not a block boundary."""
+    """The record at which the robot leaves (``leave``) or starts on from (else) the recorded
+    posture ``index``, and the block ending there; ``None`` when it is not a block boundary.
+    Starting on from a posture, the robot first holds it for the next block's gap."""
     for i, b in enumerate(rg.blocks):
         if b.stop == index:
-            return int(ends[i]), i
+            return int(ends[i]) + (0 if leave else rg.gaps.get(i + 1, 0)), i
     if index == 0 and not leave:
         return 0, -1
     return None
@@ -808,13 +820,16 @@ def _zoned(problems: list[RobotProblem], grids: list[RobotGrid], total: int,
             i = eb[1]
             nxt = b.motions.get(i + 1)
             blk = b.blocks[i] if i >= 0 else None
-            if blk is None or blk.kind != "dwell" or nxt is None or nxt.n - short < nxt.n_min:
+            if blk is None or nxt is None or nxt.n - short < nxt.n_floor:
                 broken = (f"{c.second_robot} cannot wait {short} more records before its "
                           f"entry at record {c.second_enter_index}")
                 break
-            b.steps[i] += short
+            if blk.kind == "dwell":  # a longer dwell
+                b.steps[i] += short
+                ends[c.second_robot][i] += short
+            else:  # a longer hold at the posture before the entering motion
+                b.gaps[i + 1] = b.gaps.get(i + 1, 0) + short
             nxt.n -= short
-            ends[c.second_robot][i] += short
             broken = "repaired"
         if broken != "repaired":
             break
