@@ -65,6 +65,9 @@ def search_line(search: dict[str, Any]) -> str:
     if search.get("timed_out"):
         tail += f", time limit {search.get('time_limit_s') or 0:.0f} s"
     tail += ")"
+    if search.get("best_source") == "decomposed":
+        tail += ("; its timing is decomposed: each motion timed alone at the order's event "
+                 "times, the joint NLP did not confirm it in time")
     if search["proven"]:
         return "zone order: proven best" + tail
     gap = search.get("gap_pct")

@@ -60,6 +60,16 @@ FIRST_SAMPLE = 1.15
 
 
 @dataclass(frozen=True)
+class RobotBlocks:
+    """One robot's solver blocks as the joint NLP cuts them, and the model's duration column
+    of each (``None``: a constant duration)."""
+
+    robot: RobotProblem
+    blocks: list[Block]
+    cols: list[int | None]
+
+
+@dataclass(frozen=True)
 class BlockJob:
     """One block alone: its sub-problem and the durations to sample."""
 
@@ -142,18 +152,30 @@ def _solver(job: BlockJob) -> BlockSolver:
     return bs
 
 
-def tabulate(job: BlockJob) -> list[float]:
-    """Worker: the least NLP cost of the block alone in each of ``job.durations`` (``inf``
-    where the solver found none), longest first (each warm-starts the next)."""
-    out = {}
+Sample = tuple[float, Array | None]
+"""One sampled duration's answer: the block's least cost there (``inf``: none found) and the
+timing that costs it (the block's inverse step times ``u``, ``None`` when not known)."""
+
+
+def tabulate_steps(job: BlockJob) -> list[Sample]:
+    """Worker: the least NLP cost of the block alone in each of ``job.durations`` and its
+    timing, longest first."""
+    out: dict[float, Sample] = {}
     try:
         bs = _solver(job)
         for t in sorted(job.durations, reverse=True):
-            out[t] = bs.cost(t)
+            c = bs.cost(t)
+            out[t] = (c, bs.solved.get(float(t)) if math.isfinite(c) else None)
     except (AttributeError, TypeError, KeyError, IndexError):
         # The solver's internals moved: the public path, one build per duration.
-        out = {t: _public_cost(job.robot, t) for t in job.durations}
+        out = {t: (_public_cost(job.robot, t), None) for t in job.durations}
     return [out[t] for t in job.durations]
+
+
+def tabulate(job: BlockJob) -> list[float]:
+    """Worker: the least NLP cost of the block alone in each of ``job.durations`` (``inf``
+    where the solver found none)."""
+    return [c for c, _ in tabulate_steps(job)]
 
 
 def curve_lines(t_lo: float, t_hi: float, t: Array, cost: Array,
@@ -259,6 +281,11 @@ class BlockBound:
         self.lo, self.hi = lo, hi
         self.jobs, self.job_of, self.samples = jobs, job_of, samples
         self.lines: dict[int, tuple[Array, Array]] = {}
+        self.steps: dict[str, dict[float, Array]] = {}
+        """Per job key and sampled duration, the timing found (``compose`` slows it down to the
+        duration a plan gives the block)."""
+        self.layout: list[RobotBlocks] = []
+        """Every robot's blocks and their duration columns (set by ``block_model``)."""
         self.n_refined = 0
         self.n_samples = 0
         self.sample_here = True
@@ -271,7 +298,7 @@ class BlockBound:
         self._curves: dict[str, tuple[int, Array, Array]] = {}  # by number of samples
         self.waiting: dict[str, list[int]] = {}
         """Columns of blocks whose samples are still being solved, by job key."""
-        self.late: dict[cf.Future[list[float]], str] = {}
+        self.late: dict[cf.Future[list[Sample]], str] = {}
         """Those samples' futures (``arrive`` takes their answers)."""
         for col in job_of:
             a, b = self.initial_lines(col)
@@ -334,8 +361,19 @@ class BlockBound:
         except (AttributeError, TypeError, KeyError, IndexError):
             self.samples[key][duration] = _public_cost(self.jobs[key].robot, duration)
             return
-        self.samples[key][round(float(duration), 9)] = bs.cost(duration)
+        d = round(float(duration), 9)
+        self.samples[key][d] = c = bs.cost(duration)
+        if math.isfinite(c) and float(duration) in bs.solved:
+            self.steps.setdefault(key, {})[d] = bs.solved[float(duration)]
         self.n_samples += 1
+
+    def keep_steps(self, key: str, durations: Sequence[float], results: Sequence[Sample]
+                   ) -> None:
+        """The timings of sampled durations (``tabulate_steps``' answer), keyed as the costs."""
+        mine = self.steps.setdefault(key, {})
+        for t, (_, u) in zip(durations, results, strict=True):
+            if u is not None:
+                mine[t] = u
 
     def refine(self, durations: Array) -> dict[int, tuple[Array, Array]]:
         """New lines where the current ones lie notably below the sampled bound at
@@ -404,10 +442,12 @@ class BlockBound:
         self.n_refined += len(new)
         return new
 
-    def arrive(self, key: str, costs: Sequence[float]) -> dict[int, tuple[Array, Array]]:
+    def arrive(self, key: str, results: Sequence[Sample]) -> dict[int, tuple[Array, Array]]:
         """The first samples of a block that was not sampled by the sampling deadline (its
         future was in ``late``): its columns get their cost lines, returned to be added."""
-        self.samples[key] = dict(zip(self.jobs[key].durations, costs, strict=True))
+        durations = self.jobs[key].durations
+        self.samples[key] = {t: c for t, (c, _) in zip(durations, results, strict=True)}
+        self.keep_steps(key, durations, results)
         new: dict[int, tuple[Array, Array]] = {}
         for col in self.waiting.pop(key, []):
             self.job_of[col] = key
@@ -424,11 +464,13 @@ class BlockBound:
         self._wanted = {}
         return jobs
 
-    def add(self, job: BlockJob, costs: Sequence[float]) -> None:
-        """The samples of ``job`` (``tabulate``'s answer), used by the next ``refine``."""
+    def add(self, job: BlockJob, results: Sequence[Sample]) -> None:
+        """The samples of ``job`` (``tabulate_steps``' answer), used by the next ``refine``."""
         self._curves.pop(job.key, None)
+        at = [round(float(t), 9) for t in job.durations]
         self.samples[job.key].update(
-            (round(float(t), 9), float(c)) for t, c in zip(job.durations, costs, strict=True))
+            (t, float(c)) for t, (c, _) in zip(at, results, strict=True))
+        self.keep_steps(job.key, at, results)
         self.n_samples += len(job.durations)
         self.version += 1
 
@@ -440,23 +482,24 @@ class BlockBound:
 
 
 def _sample_all(jobs: dict[str, BlockJob], pool: cf.Executor, deadline: float | None,
-                late: dict[cf.Future[list[float]], str]) -> dict[str, dict[float, float]]:
+                late: dict[cf.Future[list[Sample]], str]
+                ) -> dict[str, list[Sample]]:
     """The jobs' samples done by ``deadline`` (``time.perf_counter``), from ``pool``, largest
     blocks first; the futures of the others go to ``late`` (job key by future)."""
     order = sorted(jobs, key=lambda k: -len(jobs[k].robot.positions_deg))
-    futures: dict[cf.Future[list[float]], str] = {}
+    futures: dict[cf.Future[list[Sample]], str] = {}
     inline = getattr(pool, "runs_at_submit", False)
     for key in order:
         if inline and deadline is not None and time.perf_counter() >= deadline:
             break  # (jobs run at submit time here: the rest get no cost lines)
-        futures[pool.submit(tabulate, jobs[key])] = key
+        futures[pool.submit(tabulate_steps, jobs[key])] = key
     left = None if deadline is None else max(deadline - time.perf_counter(), 0.0)
     done, _ = cf.wait(futures, timeout=left)
-    out: dict[str, dict[float, float]] = {}
+    out: dict[str, list[Sample]] = {}
     for fut in done:
         key = futures.pop(fut)
         try:
-            out[key] = dict(zip(jobs[key].durations, fut.result(), strict=True))
+            out[key] = fut.result()
         except Exception:  # a worker lost: that block just gets no lines
             continue
     late.update(futures)
@@ -481,17 +524,21 @@ def block_model(problem: CellProblem, visits: Sequence[ZoneVisit], pool: cf.Exec
     rows: list[Row] = []
     events: dict[tuple[str, int, bool], tuple[np.ndarray, np.ndarray, float]] = {}
     free: list[tuple[int, RobotProblem, Block, float]] = []  # column, robot, block, t_lo
+    layout: list[RobotBlocks] = []
     for rp in problem.robots:
         mine = [v for v in visits if v.robot == rp.robot_id]
         must = {i for v in mine for i in (v.enter_guard_index, v.leave_guard_index)}
         blocks = blocks_of(rp, problem.mode, must)
         cols: list[int] = []
+        layout.append(RobotBlocks(rp, blocks, []))
         const = 0.0
         at: dict[int, tuple[tuple[int, ...], float]] = {}
         inner: set[int] = set()
         for b in blocks:
             now = (tuple(cols), const)
             at.setdefault(b.start, now)
+            layout[-1].cols.append(len(lo) if b.kind == "free" or (
+                b.kind == "dwell" and b.max_s > b.min_s) else None)
             if b.kind == "free":
                 steps = np.diff(rp.positions_deg[b.knots], axis=0)
                 t_lo, _ = minimum_motion_time(steps, rp.limits.velocity, rp.limits.acceleration,
@@ -543,18 +590,22 @@ def block_model(problem: CellProblem, visits: Sequence[ZoneVisit], pool: cf.Exec
         job_of[col] = key
     if on_layout is not None:
         on_layout()
-    unsampled: dict[cf.Future[list[float]], str] = {}
-    samples = _sample_all(jobs, pool, deadline, unsampled)
+    unsampled: dict[cf.Future[list[Sample]], str] = {}
+    results = _sample_all(jobs, pool, deadline, unsampled)
+    samples = {key: {t: c for t, (c, _) in zip(jobs[key].durations, res, strict=True)}
+               for key, res in results.items()}
     waiting: dict[str, list[int]] = {}
     for col in [c for c, key in job_of.items() if key not in samples]:
         # not sampled in time: no cost lines until its samples arrive (``BlockBound.arrive``)
         waiting.setdefault(job_of.pop(col), []).append(col)
     bb = BlockBound(lo_arr, hi_arr, jobs, job_of, samples)
-    bb.waiting, bb.late = waiting, unsampled
+    bb.waiting, bb.late, bb.layout = waiting, unsampled, layout
+    for key, res in results.items():
+        bb.keep_steps(key, jobs[key].durations, res)
     lines = {**{c: (np.zeros(0), np.zeros(0)) for cs in waiting.values() for c in cs},
              **bb.lines}
     return TimingModel(lo_arr, hi_arr, rows, lines, 0.0, events, exact=True), bb
 
 
-__all__ = ["BlockBound", "BlockJob", "BlockSolver", "block_model", "block_problem", "curve_lines",
-           "tabulate"]
+__all__ = ["BlockBound", "BlockJob", "BlockSolver", "RobotBlocks", "Sample", "block_model",
+           "block_problem", "curve_lines", "tabulate", "tabulate_steps"]

@@ -175,6 +175,13 @@ class OrderTree:
             return None, y, bad
         return ZoneOrder(tuple(zones)), y, bad
 
+    def ready(self) -> bool:
+        """The next order by bound is known (``next`` returns it without expanding a node)."""
+        if not self._heap or self._late():
+            return False
+        top = self._heap[0]
+        return top.evaluated and top.order is not None and top.version == self.version()
+
     def can_advance(self) -> bool:
         """More nodes can be expanded before the next order is known."""
         if not self._heap or self._late():

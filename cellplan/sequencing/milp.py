@@ -583,6 +583,38 @@ class OrderMilp:
                 self._h.changeRowsBounds(len(cuts), cuts, np.array(self._cut_lower),
                                          np.full(len(cuts), self._hs.kHighsInf))
 
+    def order_durations(self, order: ZoneOrder, floor: dict[int, float]) -> np.ndarray | None:
+        """Durations of one order's timing model: the LP with that order's binaries fixed and
+        column ``c`` at least ``floor[c]`` (a heuristic: a plan's durations, not a bound).
+        ``None`` if that LP has no solution."""
+        n_y = len(self.pairs)
+        idx = np.arange(self._y0, self._y0 + n_y, dtype=np.int32)
+        md = self.model
+        cols = np.array(sorted(floor), dtype=np.int32)
+        lo0 = md.lo[cols]
+        hi0 = np.minimum(md.hi[cols], self.cycle_time_s)
+        lo = np.minimum(np.maximum(lo0, [floor[int(c)] for c in cols]), hi0)
+        cuts = np.array(self._cut_rows, dtype=np.int32)
+        inf = self._hs.kHighsInf
+        if n_y:
+            y = self._y_of(order)
+            self._h.changeColsBounds(n_y, idx, y, y)
+        if len(cols):
+            self._h.changeColsBounds(len(cols), cols, lo, hi0)
+        if len(cuts):
+            self._h.changeRowsBounds(len(cuts), cuts, np.full(len(cuts), -inf),
+                                     np.full(len(cuts), inf))
+        try:
+            return self.durations() if self._run() and not self.stopped else None
+        finally:
+            if n_y:
+                self._h.changeColsBounds(n_y, idx, np.zeros(n_y), np.ones(n_y))
+            if len(cols):
+                self._h.changeColsBounds(len(cols), cols, lo0, hi0)
+            if len(cuts):
+                self._h.changeRowsBounds(len(cuts), cuts, np.array(self._cut_lower),
+                                         np.full(len(cuts), inf))
+
     def next(self) -> tuple[ZoneOrder, float] | None:
         """The order of least bound not yet returned, then excluded; ``None`` when none is left.
 

@@ -195,9 +195,11 @@ def plan_zones(
     chosen = choice.chosen
     assert chosen.result is not None
     problem = problem_for(base, chosen.order, shared, opts.zone_margin_s)
-    # The other mode's cost takes about one more NLP: solved only when that fits in the limit.
-    late = time_limit_s is not None and (time.perf_counter() - t0 + chosen.result.solve_s
-                                         >= time_limit_s)
+    # The other mode's cost takes about one more NLP: solved only when that fits in the limit
+    # (a composed plan says nothing of what an NLP takes: not solved then, within a limit).
+    late = time_limit_s is not None and (
+        chosen.source == "decomposed"
+        or time.perf_counter() - t0 + chosen.result.solve_s >= time_limit_s)
     mode_costs = _mode_costs(base, groups, choices, opts.zone_margin_s, skip=late)
     orders = []
     for c in merged.candidates:

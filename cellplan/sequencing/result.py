@@ -8,6 +8,10 @@ from dataclasses import dataclass, field
 from cellplan.retime.problem import RetimeResult
 from cellplan.sequencing.orders import ZoneOrder
 
+DECOMPOSED = "decomposed"
+"""``RetimeResult.message`` of a composed plan (``sequencing.compose``): every solver block
+timed alone in the durations of the order's timing LP, not (yet) confirmed by the joint NLP."""
+
 
 @dataclass(frozen=True)
 class Candidate:
@@ -27,6 +31,15 @@ class Candidate:
     cycle: tuple[str, ...] | None
     result: RetimeResult | None
 
+    @property
+    def source(self) -> str | None:
+        """What timed this order: ``joint_nlp``, ``decomposed`` (``sequencing.compose``: a
+        safe timing whose cost is an upper bound of the order's joint optimum; for merged
+        groups, when any group's is), ``None`` without a timing."""
+        if self.result is None or self.cost is None:
+            return None
+        return "decomposed" if DECOMPOSED in self.result.message.split("; ") else "joint_nlp"
+
     def to_dict(self) -> dict[str, object]:
         out: dict[str, object] = {
             "order": self.order.to_dict(),
@@ -34,6 +47,8 @@ class Candidate:
             "status": self.status,
             "cost": None if self.cost is None else round(self.cost, 6),
         }
+        if self.source is not None:
+            out["source"] = self.source
         if self.lower_bound is not None:
             out["lower_bound"] = round(self.lower_bound, 6)
         if self.reason:
@@ -104,6 +119,7 @@ class SearchResult:
             "best_cost": None if self.best is None else num(self.best.cost),
             "best_bound": num(self.lower_bound),
             "gap_pct": self.gap_pct,
+            "best_source": None if self.best is None else self.best.source,
             "timed_out": self.timed_out,
             "n_scored": self.n_scored,
             "elapsed_s": round(self.elapsed_s, 3),
@@ -132,4 +148,4 @@ class SearchResult:
         }
 
 
-__all__ = ["Candidate", "SearchResult"]
+__all__ = ["DECOMPOSED", "Candidate", "SearchResult"]

@@ -48,6 +48,8 @@ SAMPLE_JOBS = 2
 """Refinement sample jobs in flight at once (they share the workers with the NLP scores)."""
 LIST_WAIT_S = 0.05
 """How long filling a free worker waits for the tree's next order by bound before diving."""
+REFILL_S = 0.5
+"""With a worker free, the tree's work is interrupted this often to send it an order."""
 MIN_NLP_S = 1.0
 """The least time limit of an NLP score sent close to the search's deadline."""
 """How long filling a free worker waits for the tree's next order by bound before diving."""
@@ -60,6 +62,17 @@ def score_order(problem: CellProblem) -> RetimeResult:
 
     try:
         return solve(problem)
+    except Exception as e:  # a worker must report, not die
+        return RetimeResult(Status.SOLVER_FAILED, message=f"{type(e).__name__}: {e}")
+
+
+def score_order_from(problem: CellProblem, x0: Any) -> RetimeResult:
+    """Worker: ``score_order`` started from ``x0`` (the variables of a composed plan of the same
+    order, ``sequencing.compose``) instead of the recorded timing."""
+    from cellplan.retime import solve
+
+    try:
+        return solve(problem, warm_start=RetimeResult(Status.OK, x=x0))
     except Exception as e:  # a worker must report, not die
         return RetimeResult(Status.SOLVER_FAILED, message=f"{type(e).__name__}: {e}")
 
@@ -281,8 +294,9 @@ def _screen(problem: CellProblem) -> float:
 def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, pool: cf.Executor,
           scorer: Scorer, deadline: float | None, bound_scale: float | None, width: int,
           progress: Progress | None, screen: bool, bounds_valid: bool) -> SearchResult:
-    from cellplan.sequencing.blockmodel import BlockJob, block_model, tabulate
+    from cellplan.sequencing.blockmodel import BlockJob, block_model, tabulate_steps
     from cellplan.sequencing.branch import OrderTree
+    from cellplan.sequencing.compose import compose
     from cellplan.sequencing.milp import OrderMilp
 
     # The NLP's own block costs bound the orders (``blockmodel``) where they apply, the bounds
@@ -300,23 +314,28 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
             out = dataclasses.replace(out, time_limit_s=min(out.time_limit_s, left))
         return out
 
+    recorded: ZoneOrder | None = original_order(visits)
+    if recorded is not None and find_deadlock(visits, recorded, robot_graph(visits)) is not None:
+        recorded = None
+
     def send_recorded() -> None:
-        """The recorded order goes to the NLP first, before the block sampling and any MILP
-        solve: a safe plan (and an incumbent for the bounds) as early as the NLP allows."""
-        first = original_order(visits)
-        if find_deadlock(visits, first, robot_graph(visits)) is None:
-            in_flight[pool.submit(scorer, problem_for(problem, first, visits, margin_s))] = (
-                first, -math.inf)
-            seen.add(first.label)
+        """The recorded order goes to the NLP, as the first one: a safe plan (and an incumbent
+        for the bounds) as early as the NLP allows, and the recorded order's own score (the
+        order kept unless another beats it, ``choice``)."""
+        if recorded is not None and recorded.label not in seen:
+            in_flight[pool.submit(scorer, job(recorded))] = (recorded, -math.inf)
+            seen.add(recorded.label)
 
     sample_by = (None if deadline is None
                  else time.perf_counter() + SAMPLE_SHARE * max(deadline - time.perf_counter(), 0))
-    blocks = (block_model(problem, visits, pool, on_layout=send_recorded, deadline=sample_by)
+    # (the block sampling runs first, on every worker: its samples compose the first plan,
+    # ``compose``, far sooner than a joint NLP; the recorded order's NLP follows, warm-started)
+    blocks = (block_model(problem, visits, pool, deadline=sample_by)
               if bounds_valid and scorer is score_order else None)
     milp: OrderMilp | OrderTree
     tree: OrderTree | None = None
     # Refinement samples asked for by the bounds, solved on the workers.
-    sampling: dict[cf.Future[list[float]], BlockJob] = {}
+    sampling: dict[cf.Future[Any], BlockJob] = {}
     if blocks is not None:
         exact = OrderMilp(problem, visits, margin_s, model=blocks[0])
         bb = blocks[1]
@@ -326,8 +345,6 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
         milp = tree = OrderTree(exact)
         tree.version = lambda: bb.version
         sampling.update({f: bb.jobs[key] for f, key in bb.late.items()})
-        for fut, (order, _) in list(in_flight.items()):  # the recorded order's own bound
-            in_flight[fut] = (order, milp.order_bound(order))
     else:
         milp = OrderMilp(problem, visits, margin_s)
         milp.deadline = deadline
@@ -335,6 +352,52 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
     ratios: list[float] = []
     best: Candidate | None = None
     first_at: float | None = None
+    composed: dict[str, Candidate] = {}
+    """Composed plans (``compose``) by order label: safe timings, upper bounds of their orders'
+    joint optimum, the incumbent until the joint NLP confirms one."""
+
+    def consider(cand: Candidate) -> None:
+        nonlocal best, first_at
+        if cand.cost is None:
+            return
+        if best is None or cand.cost < (best.cost or 0.0):
+            if first_at is None:
+                first_at = time.perf_counter()
+            best = cand
+
+    def try_compose(order: ZoneOrder, bound: float | None = None) -> None:
+        """Compose a plan of ``order`` (cheap: one LP) where the block model allows it."""
+        if blocks is None or tree is None or order.label in composed:
+            return
+        res = compose(tree.milp, blocks[1], order,
+                      problem_for(problem, order, visits, margin_s).constraints,
+                      problem.cycle_time_s)
+        if res is None:
+            return
+        if bound is None:
+            bound = tree.order_bound(order)
+        cand = Candidate(order, Status.OK.value, res.cost, bound,
+                         "decomposed: every solver block timed alone in the durations of the "
+                         "order's timing LP (not confirmed by the joint NLP)", None, res)
+        composed[order.label] = cand
+        consider(cand)
+
+    def submit(order: ZoneOrder, bound: float) -> None:
+        """The joint NLP of ``order``, started from its composed plan when it has one."""
+        have = composed.get(order.label)
+        x0 = None if have is None or have.result is None else have.result.x
+        fut = (pool.submit(score_order_from, job(order), x0) if x0 is not None
+               else pool.submit(scorer, job(order)))
+        in_flight[fut] = (order, bound)
+        seen.add(order.label)
+
+    if blocks is not None and recorded is not None:
+        try_compose(recorded)
+        if recorded.label not in composed:
+            send_recorded()  # no composed plan: the NLP makes the first one
+            for fut, (order, _) in list(in_flight.items()):  # the recorded order's own bound
+                in_flight[fut] = (order, milp.order_bound(order))
+        _report(progress, best, None, 0, 1)
     pending: tuple[ZoneOrder, float] | None = None
     # Listed by the MILP, screened, not yet sent: (screen bound, MILP bound, order).
     queue: list[tuple[float, float, ZoneOrder]] = []
@@ -378,6 +441,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                         dove = tree.dive()
                         if dove is not None and dove[0].label not in seen and not beaten(
                                 dove[1]):
+                            try_compose(dove[0], dove[1])
                             queue.append((dove[1], dove[1], dove[0]))
                     break
                 if pending is None:
@@ -390,6 +454,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
             if screen and (best is not None or in_flight or queue):
                 # (the first order goes to the NLP at once: nothing to compare it with yet)
                 low = max(bound, screen_of(order, bound))
+            try_compose(order, low)
             queue.append((low, bound, order))
             pending = None
         queue.sort(key=lambda q: (q[0], q[2].label))
@@ -415,12 +480,19 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                                                               and _past(deadline)):
             return
         for job in blocks[1].take_wanted():
-            sampling[pool.submit(tabulate, job)] = job
+            sampling[pool.submit(tabulate_steps, job)] = job
 
     def wait_and_explore() -> set[cf.Future[RetimeResult]]:
         """Wait for NLP scores; meanwhile expand the order tree and add refinement samples as
-        they come back. Empty at the deadline."""
+        they come back. Empty at the deadline, and (to fill a free worker) when the tree's
+        next order is known, when the last block samples arrived, or every ``REFILL_S``."""
+        since = time.perf_counter()
         while True:
+            free = len(in_flight) < width and not (best is not None and _past(deadline))
+            if free and tree is not None and (
+                    (pending is None and tree.ready())
+                    or time.perf_counter() - since >= REFILL_S):
+                return set()
             submit_samples()
             grow = tree is not None and tree.can_advance()
             timeout = 0.0 if grow else _wait_s(deadline, best)
@@ -436,6 +508,10 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                 if job.key in blocks[1].waiting:  # a block's first samples: its cost lines
                     for col, (a, b) in blocks[1].arrive(job.key, costs).items():
                         tree.milp.add_lines(col, a, b)
+                    if recorded is not None and not blocks[1].waiting:
+                        try_compose(recorded)  # every block has its samples now
+                        if len(in_flight) < width:
+                            return set()
                 else:
                     blocks[1].add(job, costs)
             scored = {f for f in done if f in in_flight}
@@ -447,11 +523,23 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
             elif not done:
                 return set()
 
+    def to_confirm() -> ZoneOrder | None:
+        """A composed plan's order for the joint NLP before the tree's: the recorded order
+        (its own score decides whether it is kept), then the best composed one."""
+        for c in (composed.get(recorded.label) if recorded is not None else None, best):
+            if c is not None and c.order.label in composed and c.order.label not in seen:
+                return c.order
+        return None
+
     while True:
         if best is not None and _past(deadline):
             timed_out = True
             break
         while len(in_flight) < width:
+            confirm = to_confirm()
+            if confirm is not None:
+                submit(confirm, composed[confirm.label].lower_bound or -math.inf)
+                continue
             refill()
             if not queue:
                 break
@@ -464,8 +552,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                                        "not scored: its surrogate bound cannot beat the best "
                                        "score", None, None))
                 continue
-            fut = pool.submit(scorer, job(order))
-            in_flight[fut] = (order, low)
+            submit(order, low)
         if not in_flight and best is None and _past(deadline):
             # No plan yet: the search goes on until it has one.
             if tree is not None:
@@ -494,10 +581,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
             if cand.cost is not None:
                 if bound > 0 and math.isfinite(bound):
                     ratios.append(cand.cost / bound)
-                if best is None or cand.cost < (best.cost or 0.0):
-                    if best is None:
-                        first_at = time.perf_counter()
-                    best = cand
+                consider(cand)
             _report(progress, best, lower_now() if bounds_valid else None, len(cands),
                     len(cands) + len(in_flight) + len(queue) + 1)
     for fut, (order, bound) in in_flight.items():
@@ -510,6 +594,10 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
     unknown = [c.lower_bound for c in cands
                if c.status in ("not scored", "solver_failed", "timeout")
                and c.lower_bound is not None]
+    n_scored = len([c for c in cands if c.result is not None])
+    cands = _with_composed(cands, composed)
+    if best is not None:
+        best = next((c for c in cands if c.order == best.order and c.cost == best.cost), best)
     rest: float | None = pending[1] if pending is not None else None
     if rest is None and not milp.exhausted and math.isfinite(unlisted()):
         rest = unlisted()
@@ -535,7 +623,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                                "beat the best score", None, None))
     return SearchResult(
         best=best, candidates=_sorted(cands), strategy="milp", n_orders=0,
-        n_scored=len([c for c in cands if c.result is not None]),
+        n_scored=n_scored,
         n_pruned=tree.n_pruned if tree is not None else 0,
         lower_bound=None if math.isinf(lower) else lower, proven=proven, gap=gap,
         elapsed_s=0.0, bound_scale=kappa(), milp_solves=milp.n_solves, timed_out=timed_out,
@@ -543,8 +631,27 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
     )
 
 
+def _with_composed(cands: list[Candidate], composed: dict[str, Candidate]) -> list[Candidate]:
+    """One candidate per order: an order's composed plan stands in for its joint NLP score when
+    that is missing, failed, or dearer (a local optimum above the composed timing)."""
+    out = list(cands)
+    for label, dc in composed.items():
+        mine = [c for c in out if c.order.label == label]
+        joint = [c for c in mine if c.cost is not None]
+        if joint and (joint[0].cost or 0.0) <= (dc.cost or 0.0):
+            continue
+        why = dc.reason
+        if joint:
+            why += f"; its joint NLP found {joint[0].cost:.6g}"
+        elif mine:
+            why += f"; its joint NLP: {mine[0].status} ({mine[0].reason})"
+        out = [c for c in out if c.order.label != label]
+        out.append(dataclasses.replace(dc, reason=why))
+    return out
+
+
 def _sorted(cands: list[Candidate]) -> list[Candidate]:
     return sorted(cands, key=lambda c: (c.cost is None, c.cost or 0.0, c.order.label))
 
 
-__all__ = ["problem_for", "score_order", "score_surrogate", "search"]
+__all__ = ["problem_for", "score_order", "score_order_from", "score_surrogate", "search"]
