@@ -28,6 +28,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -50,6 +51,9 @@ class _Node:
     y: np.ndarray | None = field(default=None, compare=False)
     branch: int = field(default=-1, compare=False)
     version: int = field(default=-1, compare=False)
+    basis: Any = field(default=None, compare=False)
+    """The parent's simplex basis (this node's LP differs from the parent's in one bound: the
+    dual simplex restarts close to its optimum), then this node's own."""
 
 
 class OrderTree:
@@ -59,6 +63,8 @@ class OrderTree:
         self.milp = milp
         milp.relax()
         self.node_rounds = node_rounds
+        self.warm = True
+        """Each node's LP starts from its parent's basis."""
         self.visits = milp.visits
         self.n_pairs = len(milp.pairs)
         self._heap: list[_Node] = []
@@ -101,9 +107,9 @@ class OrderTree:
     def order_bound(self, order: ZoneOrder) -> float:
         return self.milp.order_bound(order)
 
-    def _push(self, bound: float, fixed: np.ndarray) -> None:
+    def _push(self, bound: float, fixed: np.ndarray, basis: Any = None) -> None:
         self._seq += 1
-        heapq.heappush(self._heap, _Node(bound, self._seq, fixed))
+        heapq.heappush(self._heap, _Node(bound, self._seq, fixed, basis=basis))
 
     def _late(self) -> bool:
         d = self.milp.deadline
@@ -114,6 +120,8 @@ class OrderTree:
         (then it is pushed back unchanged and ``stopped`` is set). The cost lines are tightened
         only where a node's solution is a leaf (``node_rounds`` times; tightening every node
         costs 8x more time for about the same tree)."""
+        if self.warm and node.basis is not None:
+            self.milp.set_basis(node.basis)
         value = self.milp.solve_fixed(node.fixed, rounds)
         self.n_nodes += 1
         if value is None:
@@ -128,6 +136,8 @@ class OrderTree:
             return False
         node.bound = max(node.bound, value)
         node.evaluated = True
+        if self.warm:
+            node.basis = self.milp.basis()
         node.version = self.version()
         node.order, node.y, node.branch = None, None, -1
         durations = self.milp.durations()
@@ -208,7 +218,7 @@ class OrderTree:
         for side in (1, 0):
             fixed = node.fixed.copy()
             fixed[node.branch] = side
-            self._push(node.bound, fixed)
+            self._push(node.bound, fixed, node.basis)
 
     def dive(self) -> tuple[ZoneOrder, float] | None:
         """A good order soon, for an incumbent: from the least node down, always into the child
@@ -233,7 +243,7 @@ class OrderTree:
                 fixed = node.fixed.copy()
                 fixed[node.branch] = side
                 self._seq += 1
-                kid = _Node(node.bound, self._seq, fixed)
+                kid = _Node(node.bound, self._seq, fixed, basis=node.basis)
                 if self._evaluate(kid, push=False):
                     kids.append(kid)
             if not kids:
@@ -267,7 +277,7 @@ class OrderTree:
             for i in np.flatnonzero(node.fixed < 0):
                 child = fixed.copy()
                 child[i] = 1 - node.y[i]
-                self._push(node.bound, child)
+                self._push(node.bound, child, node.basis)
                 fixed[i] = node.y[i]
             return node.order, node.bound
         return None

@@ -507,6 +507,27 @@ class OrderMilp:
         self._h.setOptionValue("presolve", "off")
         self._h.setOptionValue("solver", "simplex")
 
+    def basis(self) -> tuple[Any, int, int]:
+        """The last solve's simplex basis and the model's rows and columns then (to start a
+        neighbouring LP from, ``set_basis``)."""
+        return self._h.getBasis(), int(self._h.getNumRow()), int(self._h.getNumCol())
+
+    def set_basis(self, taken: tuple[Any, int, int]) -> None:
+        """Start the next solve from a basis of ``basis``; rows added since it was taken start
+        basic (a valid basis of the grown model)."""
+        hs = self._hs
+        basis, n_row, n_col = taken
+        now = int(self._h.getNumRow())
+        if not basis.valid or n_row > now or n_col != int(self._h.getNumCol()):
+            return
+        if n_row < now:
+            grown = hs.HighsBasis()
+            grown.col_status = basis.col_status
+            grown.row_status = [*basis.row_status, *[hs.HighsBasisStatus.kBasic] * (now - n_row)]
+            grown.valid = True
+            basis = grown
+        self._h.setBasis(basis)
+
     def solve_fixed(self, fixed: np.ndarray, rounds: int) -> float | None:
         """The relaxation with the pair binaries ``fixed`` (1: first before second, 0: after,
         −1: free in [0, 1]), tightened at its solution up to ``rounds`` times: a lower bound of
