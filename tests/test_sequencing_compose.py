@@ -128,3 +128,28 @@ def test_plan_written_from_a_composed_plan_says_so(monkeypatch: pytest.MonkeyPat
                for rp in zp.problem.robots}
     assert zones.check_occupancy(outputs, loaded.cell.zones,
                                  loaded.cell.options.zone_margin_s - 1e-3) == []
+
+
+def test_local_search_walks_to_a_neighbour_of_lower_bound() -> None:
+    from cellplan.sequencing import original_order
+    from cellplan.sequencing.improve import LocalSearch, neighbours
+
+    cell = synthetic.random_cell(4, 3, 3, seed=16, hold_probability=0.3, segments="standstills")
+    start = original_order(cell.visits)
+    nbs = list(neighbours(start))
+    assert nbs and len({n.label for n in nbs}) == len(nbs)
+    for n in nbs:  # one swap of two robots' consecutive visits in one zone
+        diff = [(a, b) for (_, a), (_, b) in zip(start.zones, n.zones, strict=True) if a != b]
+        assert len(diff) == 1
+        a, b = diff[0]
+        moved = [i for i in range(len(a)) if a[i] != b[i]]
+        assert len(moved) == 2 and moved[1] == moved[0] + 1 and a[moved[0]][0] != a[moved[1]][0]
+    target = nbs[-1]
+    # a bound that only one neighbour improves: the walk finds it, then is stuck there
+    ls = LocalSearch(cell.visits, lambda o: 1.0 if o == target else 3.0)
+    ls.start(start, 2.0)
+    found = None
+    while found is None and not ls.stuck:
+        found = ls.step(until=float("inf"))
+    assert found == (target, 1.0) and ls.at == (target, 1.0)
+    assert ls.step(until=float("inf")) is None and ls.stuck

@@ -48,6 +48,11 @@ SAMPLE_JOBS = 2
 """Refinement sample jobs in flight at once (they share the workers with the NLP scores)."""
 LIST_WAIT_S = 0.05
 """How long filling a free worker waits for the tree's next order by bound before diving."""
+WALK_S = 0.3
+"""How long one step of the local search (``improve``) may look for a better neighbour."""
+MAX_STALE_DIVES = 3
+"""After this many dives in a row that found no new order, only the local search fills
+free workers (until a dive finds one again: never, so the tree's time goes to listing)."""
 REFILL_S = 0.5
 """With a worker free, the tree's work is interrupted this often to send it an order."""
 MIN_NLP_S = 1.0
@@ -297,6 +302,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
     from cellplan.sequencing.blockmodel import BlockJob, block_model, tabulate_steps
     from cellplan.sequencing.branch import OrderTree
     from cellplan.sequencing.compose import compose
+    from cellplan.sequencing.improve import LocalSearch
     from cellplan.sequencing.milp import OrderMilp
 
     # The NLP's own block costs bound the orders (``blockmodel``) where they apply, the bounds
@@ -438,11 +444,15 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                     # lines (before, the dive has little to go by).
                     if (not queue and len(in_flight) < width and not tree.exhausted
                             and (blocks is None or not blocks[1].waiting or not in_flight)):
-                        dove = tree.dive()
+                        dove = tree.dive() if dives[0] < MAX_STALE_DIVES else None
                         if dove is not None and dove[0].label not in seen and not beaten(
                                 dove[1]):
                             try_compose(dove[0], dove[1])
                             queue.append((dove[1], dove[1], dove[0]))
+                            dives[0] = 0
+                        else:
+                            dives[0] += 1  # (a dive tends to end at the leaf it ended at)
+                            walk()
                     break
                 if pending is None:
                     break
@@ -458,6 +468,25 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
             queue.append((low, bound, order))
             pending = None
         queue.sort(key=lambda q: (q[0], q[2].label))
+
+    ls = LocalSearch(visits, milp.order_bound) if tree is not None else None
+    ls_root: list[str] = []  # the label of the best order the walk started from
+    dives = [0]  # dives in a row that found no new order
+
+    def walk() -> None:
+        """One step of the local search from the best order (``improve``): a neighbour of
+        lower bound goes to the queue, composed."""
+        if ls is None or best is None:
+            return
+        if not ls_root or ls_root[0] != best.order.label:
+            ls_root[:] = [best.order.label]
+            low = best.lower_bound
+            ls.start(best.order, low if low is not None and math.isfinite(low)
+                     else milp.order_bound(best.order))
+        found = ls.step(time.perf_counter() + WALK_S)
+        if found is not None and found[0].label not in seen and not beaten(found[1]):
+            try_compose(found[0], found[1])
+            queue.append((found[1], found[1], found[0]))
 
     def lower_now() -> float:
         rest = [b for _, b in in_flight.values()] + [q[0] for q in queue]
