@@ -37,8 +37,9 @@ from cellplan.sequencing.orders import ZoneOrder, visits_by_zone
 
 TOL_S = 1e-6
 """A pair's side holds when its gap is at least −``TOL_S`` (the LP's feasibility tolerance)."""
-NODE_ROUNDS = 2
-"""Tightening rounds of the cost lines at a leaf's LP."""
+NODE_ROUNDS = 1
+"""Tightening rounds of the cost lines at a leaf's LP (8x4 bench cell, 20 s of tree: rest
+bound 8.29e6 with 2 rounds, 8.56e6 with 1, 7.92e6 with none)."""
 
 
 @dataclass(order=True)

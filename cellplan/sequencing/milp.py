@@ -506,6 +506,9 @@ class OrderMilp:
         # (presolve would discard it).
         self._h.setOptionValue("presolve", "off")
         self._h.setOptionValue("solver", "simplex")
+        # Devex pricing: cheaper iterations than the default's dual steepest edge on these
+        # LPs (8x4 bench cell, 20 s of tree: 2.9k -> 3.5k nodes, same bounds per node)
+        self._h.setOptionValue("simplex_dual_edge_weight_strategy", 1)
 
     def basis(self) -> tuple[Any, int, int]:
         """The last solve's simplex basis and the model's rows and columns then (to start a
