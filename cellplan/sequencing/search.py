@@ -13,6 +13,10 @@ objects are built inside the worker.
   over pair precedences (``branch.OrderTree``) on their lines, worked while the NLPs run, with
   dives for early orders; else the order MILP (``milp.OrderMilp``) on the convex surrogate.
   Out of time, the gap is reported.
+- with the block model, the first plan is *composed* (``compose``: every block timed alone in
+  its order's LP durations, from the samples), seconds after the sampling; it is the incumbent
+  until the joint NLP, started from it, confirms a cheaper one. A local search from the best
+  order (``improve``) and the dives keep free workers busy while the tree works.
 """
 
 from __future__ import annotations
