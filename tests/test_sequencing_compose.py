@@ -153,3 +153,33 @@ def test_local_search_walks_to_a_neighbour_of_lower_bound() -> None:
         found = ls.step(until=float("inf"))
     assert found == (target, 1.0) and ls.at == (target, 1.0)
     assert ls.step(until=float("inf")) is None and ls.stuck
+
+
+def test_composing_again_with_samples_at_its_durations_nears_the_joint_nlp() -> None:
+    """Kelley's outer approximation on one order: each round samples every block at the
+    composed durations and tightens the lines there; the composed cost falls towards the
+    joint NLP's and the order's bound rises towards it (8x4 bench cell, 4 rounds, measured:
+    composed 0.07 % above the joint NLP, bound 0.25 % below)."""
+    cell = synthetic.random_cell(3, 2, 2, seed=7, hold_probability=0.4, segments="standstills")
+    built = block_model(cell.problem, cell.visits, _Inline())
+    assert built is not None
+    milp = OrderMilp(cell.problem, cell.visits, 0.1, model=built[0])
+    milp.refine = built[1].refine
+    listed = milp.next()
+    assert listed is not None
+    order, _ = listed
+    problem = problem_for(cell.problem, order, cell.visits, 0.1)
+    costs, bounds = [], []
+    for _ in range(4):
+        bounds.append(milp.order_bound(order))
+        res = compose(milp, built[1], order, problem.constraints, cell.problem.cycle_time_s,
+                      refine=True)  # (samples are solved at once here: an inline model)
+        assert res is not None
+        costs.append(res.cost)
+    joint = solve(problem)
+    assert joint.ok
+    assert all(b <= c * (1 + 1e-9) for b, c in zip(bounds, costs, strict=True))
+    assert bounds == sorted(bounds)
+    assert costs[-1] < costs[0]
+    # (here, measured: composed 0.4 % above the joint NLP, bound 2.9 % below it)
+    assert costs[-1] <= joint.cost * 1.01 and bounds[-1] >= joint.cost * 0.95

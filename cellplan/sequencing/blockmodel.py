@@ -172,6 +172,11 @@ def tabulate_steps(job: BlockJob) -> list[Sample]:
     return [out[t] for t in job.durations]
 
 
+def tabulate_batch(jobs: Sequence[BlockJob]) -> list[list[Sample]]:
+    """Worker: ``tabulate_steps`` of several blocks (one round trip for many small solves)."""
+    return [tabulate_steps(job) for job in jobs]
+
+
 def tabulate(job: BlockJob) -> list[float]:
     """Worker: the least NLP cost of the block alone in each of ``job.durations`` (``inf``
     where the solver found none)."""
@@ -457,6 +462,22 @@ class BlockBound:
         self.version += 1
         return new
 
+    def want(self, durations: Array) -> int:
+        """Ask for a sample of every sampled block at its duration in ``durations`` (a composed
+        plan's: its cost there becomes exact, ``compose``); returns how many were asked."""
+        n = 0
+        for col, key in self.job_of.items():
+            x = round(float(durations[col]), 9)
+            if x in self.samples[key] or x in self._requested.get(key, ()):
+                continue
+            if not self.sample_here:
+                self._wanted.setdefault(key, set()).add(x)
+                self._requested.setdefault(key, set()).add(x)
+            else:
+                self._sample(key, x)
+            n += 1
+        return n
+
     def take_wanted(self) -> list[BlockJob]:
         """The refinement samples asked for since the last call, one job per block."""
         jobs = [BlockJob(key, self.jobs[key].robot, tuple(sorted(xs, reverse=True)))
@@ -608,4 +629,4 @@ def block_model(problem: CellProblem, visits: Sequence[ZoneVisit], pool: cf.Exec
 
 
 __all__ = ["BlockBound", "BlockJob", "BlockSolver", "RobotBlocks", "Sample", "block_model",
-           "block_problem", "curve_lines", "tabulate", "tabulate_steps"]
+           "block_problem", "curve_lines", "tabulate", "tabulate_batch", "tabulate_steps"]

@@ -72,10 +72,13 @@ def _slowed(bb: BlockBound, key: str, tau: Array, duration_s: float
 
 
 def compose(milp: OrderMilp, bb: BlockBound, order: ZoneOrder,
-            constraints: Sequence[ZoneConstraint], cycle_time_s: float) -> RetimeResult | None:
+            constraints: Sequence[ZoneConstraint], cycle_time_s: float, refine: bool = False
+            ) -> RetimeResult | None:
     """The composed plan of ``order`` (module docstring) as a re-timing result with the joint
     NLP's layout (``x`` can warm-start it); ``None`` when a block has no solved sample yet, the
-    order's LP has no solution, or a check fails."""
+    order's LP has no solution, or a check fails. ``refine``: every block is also asked for a
+    sample at its duration here (``BlockBound.want``), so that composing again (once they are
+    solved) times it exactly there, not by a slowed neighbour."""
     t0 = time.perf_counter()
     floor = _floor(bb)
     if floor is None:
@@ -144,6 +147,8 @@ def compose(milp: OrderMilp, bb: BlockBound, order: ZoneOrder,
         if gap < c.margin_s - EVENT_TOL_S:
             return None
     x = np.concatenate(xs) if xs else np.zeros(0)
+    if refine:
+        bb.want(durations)
     return RetimeResult(Status.OK, cost=total, timings=timings, motions=motions, knots=knots,
                         message=DECOMPOSED, solve_s=time.perf_counter() - t0, x=x)
 

@@ -52,7 +52,11 @@ SAMPLE_JOBS = 2
 """Refinement sample jobs in flight at once (they share the workers with the NLP scores)."""
 LIST_WAIT_S = 0.05
 """How long filling a free worker waits for the tree's next order by bound before diving."""
-WALK_S = 0.3
+RECOMPOSE_WITHIN = 0.02
+"""A composed plan within this (relative) of the best gets samples at its own durations."""
+RECOMPOSE_TOP = 2
+"""How many of the cheapest composed plans are composed again as samples arrive."""
+WALK_S = 0.1
 """How long one step of the local search (``improve``) may look for a better neighbour."""
 MAX_STALE_DIVES = 3
 """After this many dives in a row that found no new order, only the local search fills
@@ -303,7 +307,7 @@ def _screen(problem: CellProblem) -> float:
 def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, pool: cf.Executor,
           scorer: Scorer, deadline: float | None, bound_scale: float | None, width: int,
           progress: Progress | None, screen: bool, bounds_valid: bool) -> SearchResult:
-    from cellplan.sequencing.blockmodel import BlockJob, block_model, tabulate_steps
+    from cellplan.sequencing.blockmodel import BlockJob, block_model, tabulate_batch
     from cellplan.sequencing.branch import OrderTree
     from cellplan.sequencing.compose import compose
     from cellplan.sequencing.improve import LocalSearch
@@ -345,7 +349,8 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
     milp: OrderMilp | OrderTree
     tree: OrderTree | None = None
     # Refinement samples asked for by the bounds, solved on the workers.
-    sampling: dict[cf.Future[Any], BlockJob] = {}
+    # (value: the jobs, and whether the future answers a batch of them or one job)
+    sampling: dict[cf.Future[Any], tuple[list[BlockJob], bool]] = {}
     if blocks is not None:
         exact = OrderMilp(problem, visits, margin_s, model=blocks[0])
         bb = blocks[1]
@@ -354,10 +359,13 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
         exact.deadline = deadline
         milp = tree = OrderTree(exact)
         tree.version = lambda: bb.version
-        sampling.update({f: bb.jobs[key] for f, key in bb.late.items()})
+        sampling.update({f: ([bb.jobs[key]], False) for f, key in bb.late.items()})
     else:
         milp = OrderMilp(problem, visits, margin_s)
         milp.deadline = deadline
+    # With the block model one worker is kept from the joint NLPs (each takes many seconds)
+    # for the block samples, which bring composed plans and bounds towards the optimum.
+    nlp_width = max(width - 1, 1) if blocks is not None else width
     cands: list[Candidate] = []
     ratios: list[float] = []
     best: Candidate | None = None
@@ -375,22 +383,44 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                 first_at = time.perf_counter()
             best = cand
 
-    def try_compose(order: ZoneOrder, bound: float | None = None) -> None:
-        """Compose a plan of ``order`` (cheap: one LP) where the block model allows it."""
-        if blocks is None or tree is None or order.label in composed:
+    composed_at: dict[str, int] = {}  # label -> the samples' version it was composed with
+
+    def try_compose(order: ZoneOrder, bound: float | None = None, again: bool = False) -> None:
+        """Compose a plan of ``order`` (cheap: one LP) where the block model allows it, and ask
+        for samples at its durations; ``again``: compose it anew (a cheaper plan replaces it)."""
+        if blocks is None or tree is None or (order.label in composed_at and not again):
             return
-        res = compose(tree.milp, blocks[1], order,
-                      problem_for(problem, order, visits, margin_s).constraints,
-                      problem.cycle_time_s)
+        composed_at[order.label] = blocks[1].version
+        constraints = problem_for(problem, order, visits, margin_s).constraints
+        res = compose(tree.milp, blocks[1], order, constraints, problem.cycle_time_s)
         if res is None:
             return
+        if best is None or res.cost <= (best.cost or 0.0) * (1 + RECOMPOSE_WITHIN):
+            # promising: its blocks are sampled at its durations, to compose it again exactly
+            compose(tree.milp, blocks[1], order, constraints, problem.cycle_time_s, refine=True)
         if bound is None:
             bound = tree.order_bound(order)
+        old = composed.get(order.label)
+        if old is not None and (old.cost or 0.0) <= res.cost:
+            return
+        if old is not None and old.lower_bound is not None:
+            bound = max(bound, old.lower_bound)
         cand = Candidate(order, Status.OK.value, res.cost, bound,
                          "decomposed: every solver block timed alone in the durations of the "
                          "order's timing LP (not confirmed by the joint NLP)", None, res)
         composed[order.label] = cand
         consider(cand)
+
+    def recompose() -> None:
+        """The cheapest composed plans once more with the samples solved since (at their own
+        durations: an outer approximation step, Kelley's, that brings each composed plan and
+        its order's bound towards its joint optimum from both sides)."""
+        if blocks is None or tree is None:
+            return
+        now = blocks[1].version
+        for c in sorted(composed.values(), key=lambda c: c.cost or 0.0)[:RECOMPOSE_TOP]:
+            if composed_at.get(c.order.label) != now:
+                try_compose(c.order, tree.order_bound(c.order), again=True)
 
     def submit(order: ZoneOrder, bound: float) -> None:
         """The joint NLP of ``order``, started from its composed plan when it has one."""
@@ -446,7 +476,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                     # No order listed yet by bound: a dive finds a good one to score meanwhile
                     # (listed again, and skipped, in its turn), once every block has its cost
                     # lines (before, the dive has little to go by).
-                    if (not queue and len(in_flight) < width and not tree.exhausted
+                    if (not queue and len(in_flight) < nlp_width and not tree.exhausted
                             and (blocks is None or not blocks[1].waiting or not in_flight)):
                         dove = tree.dive() if dives[0] < MAX_STALE_DIVES else None
                         if dove is not None and dove[0].label not in seen and not beaten(
@@ -474,19 +504,27 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
         queue.sort(key=lambda q: (q[0], q[2].label))
 
     ls = LocalSearch(visits, milp.order_bound) if tree is not None else None
-    ls_root: list[str] = []  # the label of the best order the walk started from
+    ls_root: list[str] = []  # the labels of the orders the walk started from
     dives = [0]  # dives in a row that found no new order
 
     def walk() -> None:
-        """One step of the local search from the best order (``improve``): a neighbour of
-        lower bound goes to the queue, composed."""
+        """One step of the local search (``improve``): from the best order, or, at a local
+        minimum, from the order of least bound not walked from yet; a neighbour of lower bound
+        goes to the queue, composed."""
         if ls is None or best is None:
             return
-        if not ls_root or ls_root[0] != best.order.label:
-            ls_root[:] = [best.order.label]
-            low = best.lower_bound
-            ls.start(best.order, low if low is not None and math.isfinite(low)
-                     else milp.order_bound(best.order))
+        start: Candidate | None = None
+        if best.order.label not in ls_root:
+            start = best
+        elif ls.stuck:
+            known = [c for c in [*composed.values(), *cands] if c.order.label not in ls_root
+                     and c.lower_bound is not None and math.isfinite(c.lower_bound)]
+            start = min(known, key=lambda c: c.lower_bound or 0.0, default=None)
+        if start is not None:
+            ls_root.append(start.order.label)
+            low = start.lower_bound
+            ls.start(start.order, low if low is not None and math.isfinite(low)
+                     else milp.order_bound(start.order))
         found = ls.step(time.perf_counter() + WALK_S)
         if found is not None and found[0].label not in seen and not beaten(found[1]):
             try_compose(found[0], found[1])
@@ -512,16 +550,24 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
         if blocks is None or len(sampling) >= SAMPLE_JOBS or (best is not None
                                                               and _past(deadline)):
             return
-        for job in blocks[1].take_wanted():
-            sampling[pool.submit(tabulate_steps, job)] = job
+        jobs = blocks[1].take_wanted()
+        n = min(len(jobs), SAMPLE_JOBS - len(sampling))
+        for k in range(n):
+            batch = jobs[k::n]
+            sampling[pool.submit(tabulate_batch, batch)] = (batch, True)
 
     def wait_and_explore() -> set[cf.Future[RetimeResult]]:
         """Wait for NLP scores; meanwhile expand the order tree and add refinement samples as
         they come back. Empty at the deadline, and (to fill a free worker) when the tree's
         next order is known, when the last block samples arrived, or every ``REFILL_S``."""
         since = time.perf_counter()
+        walked = since
         while True:
-            free = len(in_flight) < width and not (best is not None and _past(deadline))
+            if time.perf_counter() - walked >= REFILL_S and not (best is not None
+                                                                  and _past(deadline)):
+                walk()  # (the local search shares this process with the tree)
+                walked = time.perf_counter()
+            free = len(in_flight) < nlp_width and not (best is not None and _past(deadline))
             if free and tree is not None and (
                     (pending is None and tree.ready())
                     or time.perf_counter() - since >= REFILL_S):
@@ -531,22 +577,27 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
             timeout = 0.0 if grow else _wait_s(deadline, best)
             watch: list[cf.Future[Any]] = [*in_flight, *sampling]
             done, _ = cf.wait(watch, timeout=timeout, return_when=cf.FIRST_COMPLETED)
+            nudge = False
             for fut in [f for f in done if f in sampling]:
-                job = sampling.pop(fut)
+                batch, many = sampling.pop(fut)
                 try:
-                    costs = fut.result()
+                    answers = fut.result() if many else [fut.result()]
                 except Exception:
                     continue  # a lost sample only leaves the bound where it is
                 assert blocks is not None and tree is not None
-                if job.key in blocks[1].waiting:  # a block's first samples: its cost lines
+                for job, costs in zip(batch, answers, strict=True):
+                    if job.key not in blocks[1].waiting:
+                        blocks[1].add(job, costs)
+                        continue
+                    # a block's first samples: its cost lines
                     for col, (a, b) in blocks[1].arrive(job.key, costs).items():
                         tree.milp.add_lines(col, a, b)
                     if recorded is not None and not blocks[1].waiting:
                         try_compose(recorded)  # every block has its samples now
-                        if len(in_flight) < width:
-                            return set()
-                else:
-                    blocks[1].add(job, costs)
+                        nudge = len(in_flight) < nlp_width
+                recompose()
+            if nudge:
+                return set()
             scored = {f for f in done if f in in_flight}
             if scored:
                 return scored
@@ -568,7 +619,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
         if best is not None and _past(deadline):
             timed_out = True
             break
-        while len(in_flight) < width:
+        while len(in_flight) < nlp_width:
             confirm = to_confirm()
             if confirm is not None:
                 submit(confirm, composed[confirm.label].lower_bound or -math.inf)
