@@ -593,7 +593,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                     for col, (a, b) in blocks[1].arrive(job.key, costs).items():
                         tree.milp.add_lines(col, a, b)
                     if recorded is not None and not blocks[1].waiting:
-                        try_compose(recorded)  # every block has its samples now
+                        try_compose(recorded, again=True)  # every block is sampled now
                         nudge = len(in_flight) < nlp_width
                 recompose()
             if nudge:
