@@ -28,6 +28,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -36,8 +37,9 @@ from cellplan.sequencing.orders import ZoneOrder, visits_by_zone
 
 TOL_S = 1e-6
 """A pair's side holds when its gap is at least −``TOL_S`` (the LP's feasibility tolerance)."""
-NODE_ROUNDS = 2
-"""Tightening rounds of the cost lines at a leaf's LP."""
+NODE_ROUNDS = 1
+"""Tightening rounds of the cost lines at a leaf's LP (8x4 bench cell, 20 s of tree: rest
+bound 8.29e6 with 2 rounds, 8.56e6 with 1, 7.92e6 with none)."""
 
 
 @dataclass(order=True)
@@ -50,6 +52,9 @@ class _Node:
     y: np.ndarray | None = field(default=None, compare=False)
     branch: int = field(default=-1, compare=False)
     version: int = field(default=-1, compare=False)
+    basis: Any = field(default=None, compare=False)
+    """The parent's simplex basis (this node's LP differs from the parent's in one bound: the
+    dual simplex restarts close to its optimum), then this node's own."""
 
 
 class OrderTree:
@@ -59,6 +64,8 @@ class OrderTree:
         self.milp = milp
         milp.relax()
         self.node_rounds = node_rounds
+        self.warm = True
+        """Each node's LP starts from its parent's basis."""
         self.visits = milp.visits
         self.n_pairs = len(milp.pairs)
         self._heap: list[_Node] = []
@@ -101,9 +108,9 @@ class OrderTree:
     def order_bound(self, order: ZoneOrder) -> float:
         return self.milp.order_bound(order)
 
-    def _push(self, bound: float, fixed: np.ndarray) -> None:
+    def _push(self, bound: float, fixed: np.ndarray, basis: Any = None) -> None:
         self._seq += 1
-        heapq.heappush(self._heap, _Node(bound, self._seq, fixed))
+        heapq.heappush(self._heap, _Node(bound, self._seq, fixed, basis=basis))
 
     def _late(self) -> bool:
         d = self.milp.deadline
@@ -114,6 +121,8 @@ class OrderTree:
         (then it is pushed back unchanged and ``stopped`` is set). The cost lines are tightened
         only where a node's solution is a leaf (``node_rounds`` times; tightening every node
         costs 8x more time for about the same tree)."""
+        if self.warm and node.basis is not None:
+            self.milp.set_basis(node.basis)
         value = self.milp.solve_fixed(node.fixed, rounds)
         self.n_nodes += 1
         if value is None:
@@ -128,6 +137,8 @@ class OrderTree:
             return False
         node.bound = max(node.bound, value)
         node.evaluated = True
+        if self.warm:
+            node.basis = self.milp.basis()
         node.version = self.version()
         node.order, node.y, node.branch = None, None, -1
         durations = self.milp.durations()
@@ -175,6 +186,13 @@ class OrderTree:
             return None, y, bad
         return ZoneOrder(tuple(zones)), y, bad
 
+    def ready(self) -> bool:
+        """The next order by bound is known (``next`` returns it without expanding a node)."""
+        if not self._heap or self._late():
+            return False
+        top = self._heap[0]
+        return top.evaluated and top.order is not None and top.version == self.version()
+
     def can_advance(self) -> bool:
         """More nodes can be expanded before the next order is known."""
         if not self._heap or self._late():
@@ -201,7 +219,7 @@ class OrderTree:
         for side in (1, 0):
             fixed = node.fixed.copy()
             fixed[node.branch] = side
-            self._push(node.bound, fixed)
+            self._push(node.bound, fixed, node.basis)
 
     def dive(self) -> tuple[ZoneOrder, float] | None:
         """A good order soon, for an incumbent: from the least node down, always into the child
@@ -226,7 +244,7 @@ class OrderTree:
                 fixed = node.fixed.copy()
                 fixed[node.branch] = side
                 self._seq += 1
-                kid = _Node(node.bound, self._seq, fixed)
+                kid = _Node(node.bound, self._seq, fixed, basis=node.basis)
                 if self._evaluate(kid, push=False):
                     kids.append(kid)
             if not kids:
@@ -260,7 +278,7 @@ class OrderTree:
             for i in np.flatnonzero(node.fixed < 0):
                 child = fixed.copy()
                 child[i] = 1 - node.y[i]
-                self._push(node.bound, child)
+                self._push(node.bound, child, node.basis)
                 fixed[i] = node.y[i]
             return node.order, node.bound
         return None

@@ -506,6 +506,30 @@ class OrderMilp:
         # (presolve would discard it).
         self._h.setOptionValue("presolve", "off")
         self._h.setOptionValue("solver", "simplex")
+        # Devex pricing: cheaper iterations than the default's dual steepest edge on these
+        # LPs (8x4 bench cell, 20 s of tree: 2.9k -> 3.5k nodes, same bounds per node)
+        self._h.setOptionValue("simplex_dual_edge_weight_strategy", 1)
+
+    def basis(self) -> tuple[Any, int, int]:
+        """The last solve's simplex basis and the model's rows and columns then (to start a
+        neighbouring LP from, ``set_basis``)."""
+        return self._h.getBasis(), int(self._h.getNumRow()), int(self._h.getNumCol())
+
+    def set_basis(self, taken: tuple[Any, int, int]) -> None:
+        """Start the next solve from a basis of ``basis``; rows added since it was taken start
+        basic (a valid basis of the grown model)."""
+        hs = self._hs
+        basis, n_row, n_col = taken
+        now = int(self._h.getNumRow())
+        if not basis.valid or n_row > now or n_col != int(self._h.getNumCol()):
+            return
+        if n_row < now:
+            grown = hs.HighsBasis()
+            grown.col_status = basis.col_status
+            grown.row_status = [*basis.row_status, *[hs.HighsBasisStatus.kBasic] * (now - n_row)]
+            grown.valid = True
+            basis = grown
+        self._h.setBasis(basis)
 
     def solve_fixed(self, fixed: np.ndarray, rounds: int) -> float | None:
         """The relaxation with the pair binaries ``fixed`` (1: first before second, 0: after,
@@ -582,6 +606,38 @@ class OrderMilp:
             if len(cuts):
                 self._h.changeRowsBounds(len(cuts), cuts, np.array(self._cut_lower),
                                          np.full(len(cuts), self._hs.kHighsInf))
+
+    def order_durations(self, order: ZoneOrder, floor: dict[int, float]) -> np.ndarray | None:
+        """Durations of one order's timing model: the LP with that order's binaries fixed and
+        column ``c`` at least ``floor[c]`` (a heuristic: a plan's durations, not a bound).
+        ``None`` if that LP has no solution."""
+        n_y = len(self.pairs)
+        idx = np.arange(self._y0, self._y0 + n_y, dtype=np.int32)
+        md = self.model
+        cols = np.array(sorted(floor), dtype=np.int32)
+        lo0 = md.lo[cols]
+        hi0 = np.minimum(md.hi[cols], self.cycle_time_s)
+        lo = np.minimum(np.maximum(lo0, [floor[int(c)] for c in cols]), hi0)
+        cuts = np.array(self._cut_rows, dtype=np.int32)
+        inf = self._hs.kHighsInf
+        if n_y:
+            y = self._y_of(order)
+            self._h.changeColsBounds(n_y, idx, y, y)
+        if len(cols):
+            self._h.changeColsBounds(len(cols), cols, lo, hi0)
+        if len(cuts):
+            self._h.changeRowsBounds(len(cuts), cuts, np.full(len(cuts), -inf),
+                                     np.full(len(cuts), inf))
+        try:
+            return self.durations() if self._run() and not self.stopped else None
+        finally:
+            if n_y:
+                self._h.changeColsBounds(n_y, idx, np.zeros(n_y), np.ones(n_y))
+            if len(cols):
+                self._h.changeColsBounds(len(cols), cols, lo0, hi0)
+            if len(cuts):
+                self._h.changeRowsBounds(len(cuts), cuts, np.array(self._cut_lower),
+                                         np.full(len(cuts), inf))
 
     def next(self) -> tuple[ZoneOrder, float] | None:
         """The order of least bound not yet returned, then excluded; ``None`` when none is left.

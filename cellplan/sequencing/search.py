@@ -13,6 +13,10 @@ objects are built inside the worker.
   over pair precedences (``branch.OrderTree``) on their lines, worked while the NLPs run, with
   dives for early orders; else the order MILP (``milp.OrderMilp``) on the convex surrogate.
   Out of time, the gap is reported.
+- with the block model, the first plan is *composed* (``compose``: every block timed alone in
+  its order's LP durations, from the samples), seconds after the sampling; it is the incumbent
+  until the joint NLP, started from it, confirms a cheaper one. A local search from the best
+  order (``improve``) and the dives keep free workers busy while the tree works.
 """
 
 from __future__ import annotations
@@ -48,6 +52,17 @@ SAMPLE_JOBS = 2
 """Refinement sample jobs in flight at once (they share the workers with the NLP scores)."""
 LIST_WAIT_S = 0.05
 """How long filling a free worker waits for the tree's next order by bound before diving."""
+RECOMPOSE_WITHIN = 0.02
+"""A composed plan within this (relative) of the best gets samples at its own durations."""
+RECOMPOSE_TOP = 2
+"""How many of the cheapest composed plans are composed again as samples arrive."""
+WALK_S = 0.1
+"""How long one step of the local search (``improve``) may look for a better neighbour."""
+MAX_STALE_DIVES = 3
+"""After this many dives in a row that found no new order, only the local search fills
+free workers (until a dive finds one again: never, so the tree's time goes to listing)."""
+REFILL_S = 0.5
+"""With a worker free, the tree's work is interrupted this often to send it an order."""
 MIN_NLP_S = 1.0
 """The least time limit of an NLP score sent close to the search's deadline."""
 """How long filling a free worker waits for the tree's next order by bound before diving."""
@@ -60,6 +75,17 @@ def score_order(problem: CellProblem) -> RetimeResult:
 
     try:
         return solve(problem)
+    except Exception as e:  # a worker must report, not die
+        return RetimeResult(Status.SOLVER_FAILED, message=f"{type(e).__name__}: {e}")
+
+
+def score_order_from(problem: CellProblem, x0: Any) -> RetimeResult:
+    """Worker: ``score_order`` started from ``x0`` (the variables of a composed plan of the same
+    order, ``sequencing.compose``) instead of the recorded timing."""
+    from cellplan.retime import solve
+
+    try:
+        return solve(problem, warm_start=RetimeResult(Status.OK, x=x0))
     except Exception as e:  # a worker must report, not die
         return RetimeResult(Status.SOLVER_FAILED, message=f"{type(e).__name__}: {e}")
 
@@ -281,8 +307,10 @@ def _screen(problem: CellProblem) -> float:
 def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, pool: cf.Executor,
           scorer: Scorer, deadline: float | None, bound_scale: float | None, width: int,
           progress: Progress | None, screen: bool, bounds_valid: bool) -> SearchResult:
-    from cellplan.sequencing.blockmodel import BlockJob, block_model, tabulate
+    from cellplan.sequencing.blockmodel import BlockJob, block_model, tabulate_batch
     from cellplan.sequencing.branch import OrderTree
+    from cellplan.sequencing.compose import compose
+    from cellplan.sequencing.improve import LocalSearch
     from cellplan.sequencing.milp import OrderMilp
 
     # The NLP's own block costs bound the orders (``blockmodel``) where they apply, the bounds
@@ -300,23 +328,29 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
             out = dataclasses.replace(out, time_limit_s=min(out.time_limit_s, left))
         return out
 
+    recorded: ZoneOrder | None = original_order(visits)
+    if recorded is not None and find_deadlock(visits, recorded, robot_graph(visits)) is not None:
+        recorded = None
+
     def send_recorded() -> None:
-        """The recorded order goes to the NLP first, before the block sampling and any MILP
-        solve: a safe plan (and an incumbent for the bounds) as early as the NLP allows."""
-        first = original_order(visits)
-        if find_deadlock(visits, first, robot_graph(visits)) is None:
-            in_flight[pool.submit(scorer, problem_for(problem, first, visits, margin_s))] = (
-                first, -math.inf)
-            seen.add(first.label)
+        """The recorded order goes to the NLP, as the first one: a safe plan (and an incumbent
+        for the bounds) as early as the NLP allows, and the recorded order's own score (the
+        order kept unless another beats it, ``choice``)."""
+        if recorded is not None and recorded.label not in seen:
+            in_flight[pool.submit(scorer, job(recorded))] = (recorded, -math.inf)
+            seen.add(recorded.label)
 
     sample_by = (None if deadline is None
                  else time.perf_counter() + SAMPLE_SHARE * max(deadline - time.perf_counter(), 0))
-    blocks = (block_model(problem, visits, pool, on_layout=send_recorded, deadline=sample_by)
+    # (the block sampling runs first, on every worker: its samples compose the first plan,
+    # ``compose``, far sooner than a joint NLP; the recorded order's NLP follows, warm-started)
+    blocks = (block_model(problem, visits, pool, deadline=sample_by)
               if bounds_valid and scorer is score_order else None)
     milp: OrderMilp | OrderTree
     tree: OrderTree | None = None
     # Refinement samples asked for by the bounds, solved on the workers.
-    sampling: dict[cf.Future[list[float]], BlockJob] = {}
+    # (value: the jobs, and whether the future answers a batch of them or one job)
+    sampling: dict[cf.Future[Any], tuple[list[BlockJob], bool]] = {}
     if blocks is not None:
         exact = OrderMilp(problem, visits, margin_s, model=blocks[0])
         bb = blocks[1]
@@ -325,16 +359,85 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
         exact.deadline = deadline
         milp = tree = OrderTree(exact)
         tree.version = lambda: bb.version
-        sampling.update({f: bb.jobs[key] for f, key in bb.late.items()})
-        for fut, (order, _) in list(in_flight.items()):  # the recorded order's own bound
-            in_flight[fut] = (order, milp.order_bound(order))
+        sampling.update({f: ([bb.jobs[key]], False) for f, key in bb.late.items()})
     else:
         milp = OrderMilp(problem, visits, margin_s)
         milp.deadline = deadline
+    # With the block model one worker is kept from the joint NLPs (each takes many seconds)
+    # for the block samples, which bring composed plans and bounds towards the optimum.
+    nlp_width = max(width - 1, 1) if blocks is not None else width
     cands: list[Candidate] = []
     ratios: list[float] = []
     best: Candidate | None = None
     first_at: float | None = None
+    composed: dict[str, Candidate] = {}
+    """Composed plans (``compose``) by order label: safe timings, upper bounds of their orders'
+    joint optimum, the incumbent until the joint NLP confirms one."""
+
+    def consider(cand: Candidate) -> None:
+        nonlocal best, first_at
+        if cand.cost is None:
+            return
+        if best is None or cand.cost < (best.cost or 0.0):
+            if first_at is None:
+                first_at = time.perf_counter()
+            best = cand
+
+    composed_at: dict[str, int] = {}  # label -> the samples' version it was composed with
+
+    def try_compose(order: ZoneOrder, bound: float | None = None, again: bool = False) -> None:
+        """Compose a plan of ``order`` (cheap: one LP) where the block model allows it, and ask
+        for samples at its durations; ``again``: compose it anew (a cheaper plan replaces it)."""
+        if blocks is None or tree is None or (order.label in composed_at and not again):
+            return
+        composed_at[order.label] = blocks[1].version
+        constraints = problem_for(problem, order, visits, margin_s).constraints
+        res = compose(tree.milp, blocks[1], order, constraints, problem.cycle_time_s)
+        if res is None:
+            return
+        if best is None or res.cost <= (best.cost or 0.0) * (1 + RECOMPOSE_WITHIN):
+            # promising: its blocks are sampled at its durations, to compose it again exactly
+            compose(tree.milp, blocks[1], order, constraints, problem.cycle_time_s, refine=True)
+        if bound is None:
+            bound = tree.order_bound(order)
+        old = composed.get(order.label)
+        if old is not None and (old.cost or 0.0) <= res.cost:
+            return
+        if old is not None and old.lower_bound is not None:
+            bound = max(bound, old.lower_bound)
+        cand = Candidate(order, Status.OK.value, res.cost, bound,
+                         "decomposed: every solver block timed alone in the durations of the "
+                         "order's timing LP (not confirmed by the joint NLP)", None, res)
+        composed[order.label] = cand
+        consider(cand)
+
+    def recompose() -> None:
+        """The cheapest composed plans once more with the samples solved since (at their own
+        durations: an outer approximation step, Kelley's, that brings each composed plan and
+        its order's bound towards its joint optimum from both sides)."""
+        if blocks is None or tree is None:
+            return
+        now = blocks[1].version
+        for c in sorted(composed.values(), key=lambda c: c.cost or 0.0)[:RECOMPOSE_TOP]:
+            if composed_at.get(c.order.label) != now:
+                try_compose(c.order, tree.order_bound(c.order), again=True)
+
+    def submit(order: ZoneOrder, bound: float) -> None:
+        """The joint NLP of ``order``, started from its composed plan when it has one."""
+        have = composed.get(order.label)
+        x0 = None if have is None or have.result is None else have.result.x
+        fut = (pool.submit(score_order_from, job(order), x0) if x0 is not None
+               else pool.submit(scorer, job(order)))
+        in_flight[fut] = (order, bound)
+        seen.add(order.label)
+
+    if blocks is not None and recorded is not None:
+        try_compose(recorded)
+        if recorded.label not in composed:
+            send_recorded()  # no composed plan: the NLP makes the first one
+            for fut, (order, _) in list(in_flight.items()):  # the recorded order's own bound
+                in_flight[fut] = (order, milp.order_bound(order))
+        _report(progress, best, None, 0, 1)
     pending: tuple[ZoneOrder, float] | None = None
     # Listed by the MILP, screened, not yet sent: (screen bound, MILP bound, order).
     queue: list[tuple[float, float, ZoneOrder]] = []
@@ -373,12 +476,17 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                     # No order listed yet by bound: a dive finds a good one to score meanwhile
                     # (listed again, and skipped, in its turn), once every block has its cost
                     # lines (before, the dive has little to go by).
-                    if (not queue and len(in_flight) < width and not tree.exhausted
+                    if (not queue and len(in_flight) < nlp_width and not tree.exhausted
                             and (blocks is None or not blocks[1].waiting or not in_flight)):
-                        dove = tree.dive()
+                        dove = tree.dive() if dives[0] < MAX_STALE_DIVES else None
                         if dove is not None and dove[0].label not in seen and not beaten(
                                 dove[1]):
+                            try_compose(dove[0], dove[1])
                             queue.append((dove[1], dove[1], dove[0]))
+                            dives[0] = 0
+                        else:
+                            dives[0] += 1  # (a dive tends to end at the leaf it ended at)
+                            walk()
                     break
                 if pending is None:
                     break
@@ -390,9 +498,37 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
             if screen and (best is not None or in_flight or queue):
                 # (the first order goes to the NLP at once: nothing to compare it with yet)
                 low = max(bound, screen_of(order, bound))
+            try_compose(order, low)
             queue.append((low, bound, order))
             pending = None
         queue.sort(key=lambda q: (q[0], q[2].label))
+
+    ls = LocalSearch(visits, milp.order_bound) if tree is not None else None
+    ls_root: list[str] = []  # the labels of the orders the walk started from
+    dives = [0]  # dives in a row that found no new order
+
+    def walk() -> None:
+        """One step of the local search (``improve``): from the best order, or, at a local
+        minimum, from the order of least bound not walked from yet; a neighbour of lower bound
+        goes to the queue, composed."""
+        if ls is None or best is None:
+            return
+        start: Candidate | None = None
+        if best.order.label not in ls_root:
+            start = best
+        elif ls.stuck:
+            known = [c for c in [*composed.values(), *cands] if c.order.label not in ls_root
+                     and c.lower_bound is not None and math.isfinite(c.lower_bound)]
+            start = min(known, key=lambda c: c.lower_bound or 0.0, default=None)
+        if start is not None:
+            ls_root.append(start.order.label)
+            low = start.lower_bound
+            ls.start(start.order, low if low is not None and math.isfinite(low)
+                     else milp.order_bound(start.order))
+        found = ls.step(time.perf_counter() + WALK_S)
+        if found is not None and found[0].label not in seen and not beaten(found[1]):
+            try_compose(found[0], found[1])
+            queue.append((found[1], found[1], found[0]))
 
     def lower_now() -> float:
         rest = [b for _, b in in_flight.values()] + [q[0] for q in queue]
@@ -414,30 +550,54 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
         if blocks is None or len(sampling) >= SAMPLE_JOBS or (best is not None
                                                               and _past(deadline)):
             return
-        for job in blocks[1].take_wanted():
-            sampling[pool.submit(tabulate, job)] = job
+        jobs = blocks[1].take_wanted()
+        n = min(len(jobs), SAMPLE_JOBS - len(sampling))
+        for k in range(n):
+            batch = jobs[k::n]
+            sampling[pool.submit(tabulate_batch, batch)] = (batch, True)
 
     def wait_and_explore() -> set[cf.Future[RetimeResult]]:
         """Wait for NLP scores; meanwhile expand the order tree and add refinement samples as
-        they come back. Empty at the deadline."""
+        they come back. Empty at the deadline, and (to fill a free worker) when the tree's
+        next order is known, when the last block samples arrived, or every ``REFILL_S``."""
+        since = time.perf_counter()
+        walked = since
         while True:
+            if time.perf_counter() - walked >= REFILL_S and not (best is not None
+                                                                  and _past(deadline)):
+                walk()  # (the local search shares this process with the tree)
+                walked = time.perf_counter()
+            free = len(in_flight) < nlp_width and not (best is not None and _past(deadline))
+            if free and tree is not None and (
+                    (pending is None and tree.ready())
+                    or time.perf_counter() - since >= REFILL_S):
+                return set()
             submit_samples()
             grow = tree is not None and tree.can_advance()
             timeout = 0.0 if grow else _wait_s(deadline, best)
             watch: list[cf.Future[Any]] = [*in_flight, *sampling]
             done, _ = cf.wait(watch, timeout=timeout, return_when=cf.FIRST_COMPLETED)
+            nudge = False
             for fut in [f for f in done if f in sampling]:
-                job = sampling.pop(fut)
+                batch, many = sampling.pop(fut)
                 try:
-                    costs = fut.result()
+                    answers = fut.result() if many else [fut.result()]
                 except Exception:
                     continue  # a lost sample only leaves the bound where it is
                 assert blocks is not None and tree is not None
-                if job.key in blocks[1].waiting:  # a block's first samples: its cost lines
+                for job, costs in zip(batch, answers, strict=True):
+                    if job.key not in blocks[1].waiting:
+                        blocks[1].add(job, costs)
+                        continue
+                    # a block's first samples: its cost lines
                     for col, (a, b) in blocks[1].arrive(job.key, costs).items():
                         tree.milp.add_lines(col, a, b)
-                else:
-                    blocks[1].add(job, costs)
+                    if recorded is not None and not blocks[1].waiting:
+                        try_compose(recorded, again=True)  # every block is sampled now
+                        nudge = len(in_flight) < nlp_width
+                recompose()
+            if nudge:
+                return set()
             scored = {f for f in done if f in in_flight}
             if scored:
                 return scored
@@ -447,11 +607,23 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
             elif not done:
                 return set()
 
+    def to_confirm() -> ZoneOrder | None:
+        """A composed plan's order for the joint NLP before the tree's: the recorded order
+        (its own score decides whether it is kept), then the best composed one."""
+        for c in (composed.get(recorded.label) if recorded is not None else None, best):
+            if c is not None and c.order.label in composed and c.order.label not in seen:
+                return c.order
+        return None
+
     while True:
         if best is not None and _past(deadline):
             timed_out = True
             break
-        while len(in_flight) < width:
+        while len(in_flight) < nlp_width:
+            confirm = to_confirm()
+            if confirm is not None:
+                submit(confirm, composed[confirm.label].lower_bound or -math.inf)
+                continue
             refill()
             if not queue:
                 break
@@ -464,8 +636,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                                        "not scored: its surrogate bound cannot beat the best "
                                        "score", None, None))
                 continue
-            fut = pool.submit(scorer, job(order))
-            in_flight[fut] = (order, low)
+            submit(order, low)
         if not in_flight and best is None and _past(deadline):
             # No plan yet: the search goes on until it has one.
             if tree is not None:
@@ -494,10 +665,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
             if cand.cost is not None:
                 if bound > 0 and math.isfinite(bound):
                     ratios.append(cand.cost / bound)
-                if best is None or cand.cost < (best.cost or 0.0):
-                    if best is None:
-                        first_at = time.perf_counter()
-                    best = cand
+                consider(cand)
             _report(progress, best, lower_now() if bounds_valid else None, len(cands),
                     len(cands) + len(in_flight) + len(queue) + 1)
     for fut, (order, bound) in in_flight.items():
@@ -510,6 +678,10 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
     unknown = [c.lower_bound for c in cands
                if c.status in ("not scored", "solver_failed", "timeout")
                and c.lower_bound is not None]
+    n_scored = len([c for c in cands if c.result is not None])
+    cands = _with_composed(cands, composed)
+    if best is not None:
+        best = next((c for c in cands if c.order == best.order and c.cost == best.cost), best)
     rest: float | None = pending[1] if pending is not None else None
     if rest is None and not milp.exhausted and math.isfinite(unlisted()):
         rest = unlisted()
@@ -535,7 +707,7 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
                                "beat the best score", None, None))
     return SearchResult(
         best=best, candidates=_sorted(cands), strategy="milp", n_orders=0,
-        n_scored=len([c for c in cands if c.result is not None]),
+        n_scored=n_scored,
         n_pruned=tree.n_pruned if tree is not None else 0,
         lower_bound=None if math.isinf(lower) else lower, proven=proven, gap=gap,
         elapsed_s=0.0, bound_scale=kappa(), milp_solves=milp.n_solves, timed_out=timed_out,
@@ -543,8 +715,27 @@ def _milp(problem: CellProblem, visits: Sequence[ZoneVisit], margin_s: float, po
     )
 
 
+def _with_composed(cands: list[Candidate], composed: dict[str, Candidate]) -> list[Candidate]:
+    """One candidate per order: an order's composed plan stands in for its joint NLP score when
+    that is missing, failed, or dearer (a local optimum above the composed timing)."""
+    out = list(cands)
+    for label, dc in composed.items():
+        mine = [c for c in out if c.order.label == label]
+        joint = [c for c in mine if c.cost is not None]
+        if joint and (joint[0].cost or 0.0) <= (dc.cost or 0.0):
+            continue
+        why = dc.reason
+        if joint:
+            why += f"; its joint NLP found {joint[0].cost:.6g}"
+        elif mine:
+            why += f"; its joint NLP: {mine[0].status} ({mine[0].reason})"
+        out = [c for c in out if c.order.label != label]
+        out.append(dataclasses.replace(dc, reason=why))
+    return out
+
+
 def _sorted(cands: list[Candidate]) -> list[Candidate]:
     return sorted(cands, key=lambda c: (c.cost is None, c.cost or 0.0, c.order.label))
 
 
-__all__ = ["problem_for", "score_order", "score_surrogate", "search"]
+__all__ = ["problem_for", "score_order", "score_order_from", "score_surrogate", "search"]
