@@ -77,6 +77,8 @@ class RobotGrid:
     steps: dict[int, int]  # block index -> records of dwells and fixed blocks
     gaps: dict[int, int] = field(default_factory=dict)  # block index -> hold steps before it
     stage: tuple[Array, Array] | None = None  # a continuous solve's knot indices and times
+    # block index -> hold steps a zone repair added before it (``_zoned``), part of ``gaps``
+    holds: dict[int, int] = field(default_factory=dict)
 
     @property
     def fixed_steps(self) -> int:
@@ -767,12 +769,13 @@ def staged_steps(rg: RobotGrid, total: int, knots: Array, times: Array) -> tuple
 
 
 def _event_step(rg: RobotGrid, ends: Array, index: int, leave: bool) -> tuple[int, int] | None:
-    """The record at which the robot leaves (``leave``) or starts on from (else) the recorded
+    """The record at which the robot leaves (``leave``) or starts towards (else) the recorded
     posture ``index``, and the block ending there; ``None`` when it is not a block boundary.
-    Starting on from a posture, the robot first holds it for the next block's gap."""
+    Starting on from a posture, the robot first holds it for as long as a zone repair made it
+    wait there (``holds``; the usual gap between motions is not counted: a margin kept)."""
     for i, b in enumerate(rg.blocks):
         if b.stop == index:
-            return int(ends[i]) + (0 if leave else rg.gaps.get(i + 1, 0)), i
+            return int(ends[i]) + (0 if leave else rg.holds.get(i + 1, 0)), i
     if index == 0 and not leave:
         return 0, -1
     return None
@@ -829,6 +832,7 @@ def _zoned(problems: list[RobotProblem], grids: list[RobotGrid], total: int,
                 ends[c.second_robot][i] += short
             else:  # a longer hold at the posture before the entering motion
                 b.gaps[i + 1] = b.gaps.get(i + 1, 0) + short
+                b.holds[i + 1] = b.holds.get(i + 1, 0) + short
             nxt.n -= short
             broken = "repaired"
         if broken != "repaired":
