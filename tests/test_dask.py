@@ -97,8 +97,16 @@ class LoopbackCluster:
         from distributed import Client
 
         client_class: Any = Client
-        with client_class(self.address, timeout=30, set_as_default=False) as client:
-            return client.run_on_scheduler(fn)
+        for attempt in range(3):
+            try:
+                with client_class(self.address, timeout=30, set_as_default=False) as client:
+                    return client.run_on_scheduler(fn)
+            except AssertionError:
+                # distributed's handshake asserts the scheduler's first reply is one message;
+                # a scheduler busy with a search's tasks sent two (seen once in CI): connect again
+                if attempt == 2:
+                    raise
+        return None
 
     def worker_pids(self) -> set[int]:
         return {w.pid for w in self.workers if w.poll() is None}
