@@ -9,6 +9,7 @@ import dataclasses
 import io
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -30,11 +31,9 @@ def _at(cell: str, cycle_time_s: float, tmp_path: Path) -> Path:
     return out
 
 
-def test_a_cycle_below_the_recorded_waits_is_planned_not_refused(tmp_path: Path) -> None:
-    """R3 of the three-robot cell waits 3.5 s for R2 in its recording; counting that wait, it
-    "needs" 4.956 s, and 4.5 s was refused with that false bound. The wait may shrink: planned,
-    every zone kept."""
-    cell = _at("three_robots_two_zones.yaml", 4.5, tmp_path)
+def _optimized(cell: Path, tmp_path: Path) -> tuple[dict[str, Any], str]:
+    """``cellplan optimize CELL --out tmp_path/out`` in-process (the cell file is removed
+    after): its report.json and stdout; the run must succeed."""
     try:
         so, se = io.StringIO(), io.StringIO()
         with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
@@ -42,11 +41,19 @@ def test_a_cycle_below_the_recorded_waits_is_planned_not_refused(tmp_path: Path)
     finally:
         cell.unlink()
     assert code == 0, se.getvalue()
-    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    return json.loads((tmp_path / "out" / "report.json").read_text()), so.getvalue()
+
+
+def test_a_cycle_below_the_recorded_waits_is_planned_not_refused(tmp_path: Path) -> None:
+    """R3 of the three-robot cell waits 3.5 s for R2 in its recording; counting that wait, it
+    "needs" 4.956 s, and 4.5 s was refused with that false bound. The wait may shrink: planned,
+    every zone kept."""
+    cell = _at("three_robots_two_zones.yaml", 4.5, tmp_path)
+    rep, stdout = _optimized(cell, tmp_path)
     assert rep["fastest_cycle_bound_s"] < 4.5
     assert rep["fastest_cycle_zone_order_s"] <= 4.5
     assert rep["fastest_cycle_found"] is False  # a grid figure, not one the search reached
-    assert "with its zone order at best" in so.getvalue()
+    assert "with its zone order at best" in stdout
     for r in rep["robots"].values():
         assert r["duration_s"] == 4.5
 
@@ -94,14 +101,7 @@ def test_zone_events_inside_motions_are_kept_on_the_grid(tmp_path: Path) -> None
     text = (CELLS / "thesis_two_robots.yaml").read_text(encoding="utf-8")
     cell = CELLS / f".test_{tmp_path.name}_none.yaml"
     cell.write_text(text.replace("options:\n", "options:\n  segments: none\n"), encoding="utf-8")
-    try:
-        so, se = io.StringIO(), io.StringIO()
-        with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
-            code = main(["optimize", str(cell), "--out", str(tmp_path / "out"), "--no-plots"])
-    finally:
-        cell.unlink()
-    assert code == 0, se.getvalue()
-    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    rep, _ = _optimized(cell, tmp_path)
     assert {r["formulation"] for r in rep["robots"].values()} == {"grid"}
     inside = {rid: _inside_z1(emi.read(tmp_path / "out" / f"{rid}.emi").trajectory.positions_deg)
               for rid in ("R1", "R2")}
