@@ -290,29 +290,25 @@ def path_deviation_deg(reference_deg: Array, positions_deg: Array) -> float:
     pts = np.asarray(positions_deg, dtype=float)
     if len(ref) == 1:
         return float(np.linalg.norm(pts - ref[0], axis=1).max())
+    from scipy.spatial import cKDTree
+
+    pts = _dedupe(pts)  # held postures (dwells) are one point
     a = ref[:-1]
     ab = ref[1:] - a
     ab2 = np.maximum((ab**2).sum(axis=1), 1e-300)
-    # Points move forward along the path: search a window of segments around the last match.
-    best = np.empty(len(pts))
-    seg = 0
-    window = 64
-    nseg = len(a)
-    for i, p in enumerate(pts):
-        lo = max(seg - window, 0)
-        hi = min(seg + window, nseg)
-        s = np.clip(((p - a[lo:hi]) * ab[lo:hi]).sum(axis=1) / ab2[lo:hi], 0.0, 1.0)
-        dist = np.linalg.norm(a[lo:hi] + s[:, None] * ab[lo:hi] - p, axis=1)
-        k = int(np.argmin(dist))
-        if dist[k] > 1e-3:  # lost track: search everywhere
-            s_all = np.clip(((p - a) * ab).sum(axis=1) / ab2, 0.0, 1.0)
-            d_all = np.linalg.norm(a + s_all[:, None] * ab - p, axis=1)
-            k_all = int(np.argmin(d_all))
-            best[i] = d_all[k_all]
-            seg = k_all
-        else:
-            best[i] = dist[k]
-            seg = lo + k
+    # The nearest recorded posture is on the polyline, so its distance ``u`` bounds the answer;
+    # a segment nearer than ``u`` has its middle within ``u`` plus half the longest segment.
+    u, _ = cKDTree(ref).query(pts)
+    reach = u + 0.5 * float(np.sqrt(ab2.max())) + 1e-12
+    near = cKDTree(a + ab / 2).query_ball_point(pts, reach)
+    lengths = np.fromiter((len(c) for c in near), dtype=np.intp, count=len(pts))
+    who = np.repeat(np.arange(len(pts)), lengths)
+    seg = np.fromiter((k for c in near for k in c), dtype=np.intp, count=int(lengths.sum()))
+    d = pts[who] - a[seg]
+    t = np.clip((d * ab[seg]).sum(axis=1) / ab2[seg], 0.0, 1.0)
+    dist = np.linalg.norm(d - t[:, None] * ab[seg], axis=1)
+    best = u.copy()
+    np.minimum.at(best, who, dist)
     return float(best.max()) if len(best) else 0.0
 
 

@@ -38,7 +38,7 @@ def test_a_lower_bound_starts_the_curve_above_it_and_says_so() -> None:
 
 def test_joint1_curve_falls_with_time_and_marks_current_and_knee() -> None:
     t = tradeoff(load_cell(J1))
-    assert t.fastest_cycle_exact and t.fastest_cycle_s == pytest.approx(0.828)
+    assert t.fastest_cycle_exact and t.fastest_cycle_s == pytest.approx(0.804)
     assert len(t.points) >= MIN_STEPS and all(p.ok for p in t.points)
     energies = [p.energy_kJ for p in t.points]
     assert energies == sorted(energies, reverse=True)  # more time, less energy
@@ -53,7 +53,7 @@ def test_joint1_curve_falls_with_time_and_marks_current_and_knee() -> None:
 
 def test_a_step_below_the_fastest_cycle_is_reported_not_raised() -> None:
     p = plan_point(load_cell(J1), 0.5)
-    assert p.status == "infeasible" and not p.ok and "0.828" in p.message
+    assert p.status == "infeasible" and not p.ok and "0.804" in p.message
 
 
 class _Dying(cf.Executor):
@@ -88,7 +88,7 @@ def test_cli_json_and_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert next(p for p in points if p["current"])["cycle_time_s"] == pytest.approx(6.912)
     assert (tmp_path / "tradeoff.png").stat().st_size > 10_000
     full = json.loads((tmp_path / "tradeoff.json").read_text())
-    assert full["knee_s"] is not None and full["fastest_cycle_s"] == pytest.approx(4.74)
+    assert full["knee_s"] is not None and full["fastest_cycle_s"] == pytest.approx(4.536)
 
 
 def test_cli_table(capsys: pytest.CaptureFixture[str]) -> None:

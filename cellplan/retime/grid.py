@@ -319,6 +319,10 @@ _IPOPT: dict[str, Any] = {
 
 
 FASTEST_MAX_ITER = 250
+FASTEST_MU_INIT = 0.1
+"""The fastest search starts from a slowed law far inside its limits: a larger barrier at the
+start took R30's 20 curves 1.6 s instead of 2.0 s, to the same records (1e-3: 160 iterations on
+its hardest curve, 0.1: 100)."""
 
 
 def bucket(n: int) -> int:
@@ -378,6 +382,7 @@ def _curve_solver(path: MotionPath, n: int, kind: str, keep: NDArray[np.intp] | 
     ipopt = dict(_IPOPT)
     if kind == "fastest":  # R30's hardest curve needs 193; a jerky path that needs more gets
         ipopt["max_iter"] = FASTEST_MAX_ITER  # its slowed starting law (timing._held_law)
+        ipopt["mu_init"] = FASTEST_MU_INIT
     fn = ca.nlpsol(f"grid_{kind}_{n}", "ipopt",
                    {"x": s, "p": ca.vertcat(w, fscale, ca.vec(inv)), "f": f, "g": g},
                    {"print_time": False, "ipopt": ipopt})
@@ -443,6 +448,109 @@ def _solve_line(path: MotionPath, n: int, limits: Limits, weights: Array, s0: Ar
     stats = sol.fn.stats()
     x = np.maximum.accumulate(np.clip(np.asarray(r["x"]).ravel(), lo, hi))
     return x, str(stats.get("return_status", "")), ipopt_iterations(stats)
+
+
+def _line_rows(n: int) -> Any:
+    """The padded records' differences of a straight move over ``n`` steps as a sparse map of
+    ``s_1..s_{n-1}`` (``s_0 = 0`` and ``s_n = L`` fixed, ``PAD`` rest samples either side):
+    ``(A_k, c_k)`` for k = 1, 2, 3 with ``Δᵏ = A_k·s + L·c_k``."""
+    from scipy import sparse
+
+    m = n + 1 + 2 * PAD
+    inner = np.arange(PAD + 1, PAD + n)  # where s_1..s_{n-1} sit in the padded records
+    embed = sparse.csr_matrix((np.ones(n - 1), (inner, np.arange(n - 1))), shape=(m, n - 1))
+    ends = np.zeros(m)
+    ends[PAD + n:] = 1.0  # s_n = L and the rest after it
+    return [(_difference(m, k) @ embed, _difference(m, k) @ ends) for k in (1, 2, 3)]
+
+
+def _difference(m: int, k: int) -> Any:
+    from scipy import sparse
+
+    d = sparse.identity(m, format="csr")
+    for i in range(k):
+        size = m - i
+        d = sparse.diags([-np.ones(size - 1), np.ones(size - 1)], [0, 1],
+                         shape=(size - 1, size), format="csr") @ d
+    return d
+
+
+def _line_feasible(n: int, length: float, bounds: Array, fastest: bool, monotone: bool = True
+                   ) -> Array | None:
+    """An ``s`` (samples ``0..n``) of a straight move of ``length`` whose k-th differences are
+    within ``bounds[k-1]`` (``monotone``: moving forward only), by a linear programme (HiGHS);
+    ``None`` when HiGHS proves there is none. ``fastest``: as far along as possible at every
+    sample."""
+    from scipy import sparse
+    from scipy.optimize import linprog
+
+    if n < 2:
+        return None
+    rows = _line_rows(n)
+    a_ub, b_ub = [], []
+    for k, (a, c) in enumerate(rows, start=1):
+        scale = 1.0 / bounds[k - 1]  # rows of ±1, as the QP's
+        lo = 0.0 if k == 1 and monotone else -1.0
+        a_ub += [a * scale, -a * scale]
+        b_ub += [1.0 - length * c * scale, -lo + length * c * scale]
+    r = linprog(-np.ones(n - 1) if fastest else np.zeros(n - 1),
+                A_ub=sparse.vstack(a_ub, format="csr"), b_ub=np.concatenate(b_ub),
+                bounds=(0.0, length) if monotone else (None, None), method="highs")
+    if r.status == 2:  # infeasible, proven
+        return None
+    if r.status != 0:
+        raise RuntimeError(f"HiGHS: {r.message}")
+    return np.concatenate([[0.0], np.maximum.accumulate(np.clip(r.x, 0.0, length)), [length]])
+
+
+_LINE_FASTEST: dict[tuple[float, ...], tuple[int, Array]] = {}
+
+
+def line_bounds(direction: Array, limits: Limits) -> Array:
+    """The row bounds of a straight move's ``s`` along unit ``direction``: per order, the
+    tightest joint's bound over its share of the direction."""
+    d = np.abs(direction)
+    on = d > 1e-12
+    return np.array([float(np.min(_bound(np.asarray(lim, dtype=float), k)[on] / d[on]))
+                     for k, lim in ((1, limits.velocity), (2, limits.acceleration),
+                                    (3, limits.jerk))])
+
+
+def line_fastest(path: MotionPath, limits: Limits, n_start: int, monotone: bool = True
+                 ) -> tuple[int, Array] | None:
+    """The fewest records a straight move needs on the grid, and a timing at that many: the
+    linear programme's earliest arrival from ``n_start`` (the sampled continuous optimum, a
+    feasible count), confirmed by HiGHS's proof that one record fewer is infeasible (the
+    ``monotone`` one, as the grid problem is; without, a bound for a joint that may turn back).
+    The grid's differences are weaker than the derivatives they bound, so this is up to 2
+    records below the continuous time-optimal profile: that profile is no lower bound of the
+    records. ``None`` if HiGHS finds no timing at ``n_start``."""
+    bounds = line_bounds(path.coef[0, 1], limits)
+    L = path.length
+    key = (round(L, 9), *np.round(bounds, 12), float(monotone))
+    hit = _LINE_FASTEST.get(key)
+    if hit is not None:
+        return hit
+    s = _line_feasible(n_start, L, bounds, fastest=True)
+    if s is None:
+        return None
+    reached = np.flatnonzero(s >= L - 1e-12 * max(L, 1.0))
+    n = n_start
+    for k in reached[:3]:  # the earliest arrival that holds on the records as written
+        cut = s[: k + 1].copy()
+        cut[-1] = L
+        if k >= 2 and holds(path.at(cut), limits):
+            n, s = int(k), cut
+            break
+    while n > 2:  # a proof that one record fewer is infeasible (or a shorter timing)
+        fewer = _line_feasible(n - 1, L, bounds, fastest=True, monotone=monotone)
+        if fewer is None or not holds(path.at(fewer), limits):
+            break
+        n, s = n - 1, fewer
+    if len(_LINE_FASTEST) > 4096:
+        _LINE_FASTEST.clear()
+    _LINE_FASTEST[key] = (n, s)
+    return n, s
 
 
 def _bound(limit: Array, order: int) -> Array:

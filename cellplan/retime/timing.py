@@ -11,13 +11,18 @@ motion is solved alone on its own records:
   where it saves most: the acceleration cost of a motion stretched over ``n`` records falls as
   ``C/n³``, so ``n_m = max(n_min, λ·C_m^¼)`` (water filling, ``allocate``).
 
-``n_min`` of a straight move (a PTP move is a straight line in joint space) is the 1-D
-jerk-limited time-optimal profile along the line under the row bounds of ``grid``; that
-continuous profile, sampled, is a feasible point of the grid problem (a k-th difference over h^k
-is a mean of the k-th derivative), so the bound is achieved: a cycle at or above it is planned.
+``n_min`` of a straight move (a PTP move is a straight line in joint space) is the fewest
+records the grid problem itself allows (``grid.line_fastest``: a linear programme along the
+line, and HiGHS's proof that one record fewer is infeasible). The sampled continuous
+jerk-limited profile is a feasible point (a k-th difference over h^k is a mean of the k-th
+derivative) but not the shortest: the differences are weaker than the derivatives, and the
+grid needs up to 2 records fewer per move. The bound is achieved (the programme's timing is
+kept, ``fast``), so a cycle at or above it is planned and one below it is refused with proof.
 
-For a curved path ``n_min`` is the lower bound of ``blocks.minimum_motion_time`` (velocity along
-the path, acceleration and jerk over the net displacement): below it no timing exists. What a
+For a curved path ``n_min`` is a lower bound: the velocity along the recorded path
+(``blocks.minimum_motion_time``), and the joint whose net displacement takes longest from rest
+to rest, on the grid (``_joint_steps``, the same programme along that joint alone, free to turn
+back): below it no timing exists. What a
 curve really needs is found by the grid problem itself (``fastest_curve``): a time-optimal
 law (a numerical-integration TOPP under the velocity limit, part of the acceleration limit and
 a speed cap where the path turns) slowed to a generous record count, then the "fastest"
@@ -209,23 +214,56 @@ def robot_grid(rp: RobotProblem, mode: str) -> RobotGrid:
         path = _path(np.vstack([held, q[b.start + 1 : b.stop + 1]]))
         held = path.end
         straight = len(path.coef) == 1 and not path.coef[0, 2:].any()
+        fast: tuple[int, Array] | None = None
         if straight:
             t, name = straight_time(path.length, path.coef[0, 1], rp.limits)
-            n_min = int(np.ceil(t / H_S - 1e-9))
+            n_min = max(int(np.ceil(t / H_S - 1e-9)), 2)
+            fast = grid.line_fastest(path, rp.limits, n_min)
+            if fast is not None:
+                n_min = fast[0]
         else:
             t, name = minimum_motion_time(np.diff(q[[b.start, b.stop]], axis=0)
                                           if b.stop - b.start < 2 else np.diff(
                                               q[b.start : b.stop + 1], axis=0),
                                           rp.limits.velocity, rp.limits.acceleration,
                                           rp.limits.jerk)
-            n_min = int(np.ceil(t / H_S - 1e-9))
+            n_min = int(np.ceil(t / H_S - 1e-9)) if name == "velocity" else 0
+            n_joint, joint_name = _joint_steps(path.end - path.start, rp.limits)
+            if n_joint >= n_min:
+                n_min, name = n_joint, joint_name
         n_min = max(n_min, 2)
         tv = np.abs(np.diff(q[b.start : b.stop + 1], axis=0)).sum(axis=0)
         weight = float(np.sum(rp.weights * tv**2)) + 1e-12
         if mode == "sequential" or (np.isfinite(b.max_s) and b.max_s == b.min_s):
             n_min = max(n_min, 0)
         motions[i] = MotionPlan(b, path, straight, n_min, name, weight)
+        if fast is not None:  # a line's shortest timing is exact: kept as a curve's found one
+            motions[i].n_fast, motions[i].fast = fast
     return RobotGrid(rp, blocks, motions, steps, gaps)
+
+
+def _joint_steps(net: Array, limits: Limits) -> tuple[int, str]:
+    """A lower bound of a curve's records from its joints' net displacements: the joint whose
+    rest-to-rest time (velocity, acceleration and jerk together) is longest, on the grid
+    (``grid.line_fastest`` along that joint alone, free to turn back as a joint of a curve
+    may); and the limit that binds it."""
+    best, j_best, name_best = -1.0, -1, "none"
+    for j, dist in enumerate(np.abs(net)):
+        if dist <= 0:
+            continue
+        axis = np.zeros(len(net))
+        axis[j] = 1.0
+        t, name = straight_time(float(dist), axis, limits)
+        if t > best:
+            best, j_best, name_best = t, j, name
+    if j_best < 0:
+        return 0, "none"
+    axis = np.zeros(len(net))
+    axis[j_best] = 1.0
+    n_cont = max(int(np.ceil(best / H_S - 1e-9)), 2)
+    line = grid._line(np.zeros(len(net)), axis * float(abs(net[j_best])))
+    found = grid.line_fastest(line, limits, n_cont, monotone=False)
+    return (found[0] if found is not None else max(n_cont - 3, 0)), name_best
 
 
 _FAST: dict[tuple[bytes, bytes], tuple[int, Array | None, bool]] = {}
@@ -359,34 +397,33 @@ def _topp_time_law(path: grid.MotionPath, limits: Limits) -> tuple[float, Array,
         x_max = np.minimum(x_max, np.min(np.where(np.abs(d3) > 1e-12,
                                                   (j / np.abs(d3)) ** (2 / 3), np.inf), axis=1))
 
-    def u_range(i: int, x: float) -> tuple[float, float]:
-        """The path accelerations s̈ allowed at grid point ``i`` at speed² ``x``."""
-        lo, hi = -np.inf, np.inf
-        for k in range(len(v)):
-            c = d1[i, k]
-            r = d2[i, k] * x
-            if abs(c) < 1e-12:
-                continue
-            b1, b2 = (-a[k] - r) / c, (a[k] - r) / c
-            lo, hi = max(lo, min(b1, b2)), min(hi, max(b1, b2))
-        return lo, hi
+    # the path accelerations s̈ allowed at grid point i and speed² x: every joint k with
+    # q'_k ≠ 0 bounds |q'_k s̈ + q''_k x| ≤ a_k, i.e. -α_k - β_k x ≤ s̈ ≤ α_k - β_k x
+    moving = np.abs(d1) >= 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        alpha = np.where(moving, a / np.abs(d1), np.inf).tolist()
+        beta = np.where(moving, d2 / d1, 0.0).tolist()
+    pairs = [list(zip(al, be, strict=True)) for al, be in zip(alpha, beta, strict=True)]
 
     n = len(ss)
-    ds = np.diff(ss)
-    fwd = np.zeros(n)
+    ds = np.diff(ss).tolist()
+    cap = x_max.tolist()
+    fwd = [0.0] * n
     for i in range(n - 1):  # accelerate as hard as allowed, under the speed cap
-        hi = max(u_range(i, fwd[i])[1], 0.0)
-        fwd[i + 1] = min(fwd[i] + 2 * hi * ds[i], x_max[i + 1])
-    bwd = np.zeros(n)
+        x = fwd[i]
+        hi = max(min(al - be * x for al, be in pairs[i]), 0.0)
+        fwd[i + 1] = min(x + 2 * hi * ds[i], cap[i + 1])
+    bwd = [0.0] * n
     for i in range(n - 1, 0, -1):  # and brake as hard as allowed, from the end
-        lo = min(u_range(i, bwd[i])[0], 0.0)
-        bwd[i - 1] = min(bwd[i] - 2 * lo * ds[i - 1], x_max[i - 1])
-    x = np.maximum(np.minimum(fwd, bwd), 0.0)
-    sd = np.sqrt(x)
+        x = bwd[i]
+        lo = min(max(-al - be * x for al, be in pairs[i]), 0.0)
+        bwd[i - 1] = min(x - 2 * lo * ds[i - 1], cap[i - 1])
+    x_law = np.maximum(np.minimum(fwd, bwd), 0.0)
+    sd = np.sqrt(x_law)
     mean = (sd[:-1] + sd[1:]) / 2  # constant path acceleration between grid points
     if not np.all(np.isfinite(mean)) or np.any(mean <= 0):
         return None
-    t = np.concatenate([[0.0], np.cumsum(ds / mean)])
+    t = np.concatenate([[0.0], np.cumsum(np.diff(ss) / mean)])
     return float(t[-1]), t, ss
 
 
