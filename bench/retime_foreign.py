@@ -11,9 +11,10 @@ fly-by (the next move starts at 60–95 % of the one before), dwells of 0–2 s,
 3 decimals; random per-joint limits (0.4–1.8× the data-sheet speeds, 300–3000 °/s²,
 2000–60000 °/s³). Each is planned at its own duration, at 3× and at 1.02× the fastest cycle
 the first plan reports. A refusal at the original duration is accepted when it names a bound
-(the trapezoid's jerk may make it infeasible); anything else not planned, or any EMI that breaks
-a limit, the path (0.03°) or the duration, is a problem. Prints one JSON line per case and a
-summary table.
+(the trapezoid's jerk may make it infeasible), and counted apart ("undecided") when it names
+both a timing known and a bound below which none exists; anything else not planned, or any EMI
+that breaks a limit, the path (0.03°) or the duration, is a problem. Prints one JSON line per
+case and a summary table.
 """
 
 import json
@@ -253,7 +254,8 @@ if __name__ == "__main__":
 
     PROFILE = os.environ.get("PROFILE", "trapezoid")
     globals()["PROFILE"] = PROFILE
-    counts = {"planned": 0, "refused with a bound": 0, "problem": 0}
+    counts = {"planned": 0, "refused with a bound": 0, "undecided (both numbers)": 0,
+              "problem": 0}
     with ProcessPoolExecutor(int(sys.argv[3]) if len(sys.argv) > 3 else 1) as ex:
         for r in ex.map(run, seeds):
             print(json.dumps(r), flush=True)
@@ -262,6 +264,8 @@ if __name__ == "__main__":
                     counts["planned"] += 1
                 elif label == "orig" and ("needs at least" in msg or "timing found" in msg):
                     counts["refused with a bound"] += 1
+                elif label == "orig" and "a timing is known at" in msg and "none exists" in msg:
+                    counts["undecided (both numbers)"] += 1  # neither planned nor proven
                 else:
                     counts["problem"] += 1
             if len(r["out"]) < 3 and not any(o[0] == "1.02f" for o in r["out"]):

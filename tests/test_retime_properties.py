@@ -520,7 +520,8 @@ def test_a_flyby_log_the_search_cannot_time_is_refused_with_both_numbers() -> No
     """Hypothesis drew this fly-by log at 3×: its blend of 2.4° steps turning 11° each could
     not be timed by the search (the slowed law kept needs 12.3 s for the 7.8 s the curve gets),
     and the fallback's output left the path by 0.066°; that was refused as "leaves the path".
-    Now: refused with the timing known and the bound, or planned."""
+    Then it was refused with the timing known and the bound; since the search keeps the cost
+    solve's timing where its own objective crawls, it is planned (either is accepted)."""
     cell = json.loads((Path(__file__).parent / "hard_flyby.json").read_text())
     _flyby_cell(cell)
 

@@ -318,7 +318,7 @@ _IPOPT: dict[str, Any] = {
 }
 
 
-FASTEST_MAX_ITER = 250
+FASTEST_MAX_ITER = 150
 FASTEST_MU_INIT = 0.1
 """The fastest search starts from a slowed law far inside its limits: a larger barrier at the
 start took R30's 20 curves 1.6 s instead of 2.0 s, to the same records (1e-3: 160 iterations on
@@ -380,8 +380,8 @@ def _curve_solver(path: MotionPath, n: int, kind: str, keep: NDArray[np.intp] | 
         limit_rows = limit_rows[[int(i) for i in sel]]
     g = ca.vertcat(limit_rows, s[1:] - s[:-1])
     ipopt = dict(_IPOPT)
-    if kind == "fastest":  # R30's hardest curve needs 193; a jerky path that needs more gets
-        ipopt["max_iter"] = FASTEST_MAX_ITER  # its slowed starting law (timing._held_law)
+    if kind == "fastest":  # R30's hardest curve needs 100; a jerky path that needs more is
+        ipopt["max_iter"] = FASTEST_MAX_ITER  # rescued (timing.fastest_curve)
         ipopt["mu_init"] = FASTEST_MU_INIT
     fn = ca.nlpsol(f"grid_{kind}_{n}", "ipopt",
                    {"x": s, "p": ca.vertcat(w, fscale, ca.vec(inv)), "f": f, "g": g},

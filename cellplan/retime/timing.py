@@ -290,6 +290,7 @@ def fastest_curve(path: grid.MotionPath, n_min: int, limits: Limits, weights: Ar
     if topp is not None:
         n = max(n, int(np.ceil(TOPP_SLACK * topp[0] / H_S)))
     out: tuple[int, Array | None] = (0, None)
+    solved = False
     for _ in range(SEARCH_ATTEMPTS):
         if topp is None:
             tt = np.arange(n + 1) / n
@@ -300,27 +301,41 @@ def fastest_curve(path: grid.MotionPath, n_min: int, limits: Limits, weights: Ar
             out = (n, s0)  # slow enough to hold the limits: a feasible point already
         fast = grid.solve_motion(path, n, limits, weights, guess=s0, fastest=True)
         if fast.ok:
-            # interior-point solutions sit just inside their bounds: the end is reached where
-            # the rest of the path is below what the EMI's 6 decimals can show
-            reached = np.flatnonzero(fast.s >= L - 1e-6 * max(L, 1.0))
-            for k in reached[:4]:
-                cut = fast.s[: k + 1].copy()
-                cut[-1] = L
-                if k >= n_min and grid.holds(path.at(cut), limits):
-                    out = (int(k), cut)
-                    break
-            if out[1] is None:
-                out = (n, fast.s)
+            out, solved = _earliest(path, fast.s, n_min, limits) or (n, fast.s), True
+            break
+        # The fastest objective can crawl on a jerky curve (a fly-by of trapezoidal moves)
+        # where the cost solve converges: its last iterate, cut where it arrives, if that
+        # holds on the records, else the cost solve's timing at these records. Either is a
+        # feasible point, only not the shortest (``solved`` stays False).
+        rescue = _earliest(path, fast.s, n_min, limits)
+        if rescue is None:
+            cost = grid.solve_motion(path, n, limits, weights, guess=s0)
+            rescue = (n, cost.s) if cost.ok else None
+        if rescue is not None and (out[1] is None or rescue[0] < out[0]):
+            out = rescue
         if out[1] is not None:
             break
         n = int(np.ceil(n * 1.6))
-    found = (*out, out[1] is not None)
-    if out[1] is None:
-        found = (*_held_law(path, limits, topp, n), False)
+    found = (*out, solved) if out[1] is not None else (*_held_law(path, limits, topp, n), False)
     if len(_FAST) > 512:
         _FAST.clear()
     _FAST[key] = found
     return found
+
+
+def _earliest(path: grid.MotionPath, s: Array, n_min: int, limits: Limits
+              ) -> tuple[int, Array] | None:
+    """A timing ``s`` cut at the first sample that arrives, if it holds on the records there:
+    interior-point solutions sit just inside their bounds, so the end counts as reached where
+    the rest of the path is below what the EMI's 6 decimals can show."""
+    L = path.length
+    reached = np.flatnonzero(s >= L - 1e-6 * max(L, 1.0))
+    for k in reached[:4]:
+        cut = s[: k + 1].copy()
+        cut[-1] = L
+        if k >= n_min and grid.holds(path.at(cut), limits):
+            return int(k), cut
+    return None
 
 
 HELD_LAW_MAX_FACTOR = 64
