@@ -318,7 +318,7 @@ _IPOPT: dict[str, Any] = {
 }
 
 
-FASTEST_MAX_ITER = 150
+FASTEST_MAX_ITER = 250
 FASTEST_MU_INIT = 0.1
 """The fastest search starts from a slowed law far inside its limits: a larger barrier at the
 start took R30's 20 curves 1.6 s instead of 2.0 s, to the same records (1e-3: 160 iterations on
