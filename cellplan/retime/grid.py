@@ -454,25 +454,19 @@ def _line_rows(n: int) -> Any:
     """The padded records' differences of a straight move over ``n`` steps as a sparse map of
     ``s_1..s_{n-1}`` (``s_0 = 0`` and ``s_n = L`` fixed, ``PAD`` rest samples either side):
     ``(A_k, c_k)`` for k = 1, 2, 3 with ``Δᵏ = A_k·s + L·c_k``."""
+    from math import comb
+
     from scipy import sparse
 
     m = n + 1 + 2 * PAD
-    inner = np.arange(PAD + 1, PAD + n)  # where s_1..s_{n-1} sit in the padded records
-    embed = sparse.csr_matrix((np.ones(n - 1), (inner, np.arange(n - 1))), shape=(m, n - 1))
-    ends = np.zeros(m)
-    ends[PAD + n:] = 1.0  # s_n = L and the rest after it
-    return [(_difference(m, k) @ embed, _difference(m, k) @ ends) for k in (1, 2, 3)]
-
-
-def _difference(m: int, k: int) -> Any:
-    from scipy import sparse
-
-    d = sparse.identity(m, format="csr")
-    for i in range(k):
-        size = m - i
-        d = sparse.diags([-np.ones(size - 1), np.ones(size - 1)], [0, 1],
-                         shape=(size - 1, size), format="csr") @ d
-    return d
+    out = []
+    for k in (1, 2, 3):
+        coef = [(-1) ** (k - i) * comb(k, i) for i in range(k + 1)]  # Δᵏp_r = Σ c_i p_{r+i}
+        full = sparse.diags([np.full(m - k, c, dtype=float) for c in coef], list(range(k + 1)),
+                            shape=(m - k, m), format="csc")
+        out.append((full[:, PAD + 1 : PAD + n].tocsr(),
+                    np.asarray(full[:, PAD + n :].sum(axis=1)).ravel()))
+    return out
 
 
 def _line_feasible(n: int, length: float, bounds: Array, fastest: bool, monotone: bool = True
