@@ -280,6 +280,10 @@ def check_limits(
     return out
 
 
+LOST_DEG = 0.01
+"""A posture this far from the segments around its predecessor's match searches them all."""
+
+
 def path_deviation_deg(reference_deg: Array, positions_deg: Array) -> float:
     """Largest distance (deg, Euclidean over joints) from any posture to the reference polyline.
 
@@ -290,25 +294,39 @@ def path_deviation_deg(reference_deg: Array, positions_deg: Array) -> float:
     pts = np.asarray(positions_deg, dtype=float)
     if len(ref) == 1:
         return float(np.linalg.norm(pts - ref[0], axis=1).max())
-    from scipy.spatial import cKDTree
-
     pts = _dedupe(pts)  # held postures (dwells) are one point
     a = ref[:-1]
     ab = ref[1:] - a
     ab2 = np.maximum((ab**2).sum(axis=1), 1e-300)
-    # The nearest recorded posture is on the polyline, so its distance ``u`` bounds the answer;
-    # a segment nearer than ``u`` has its middle within ``u`` plus half the longest segment.
-    u, _ = cKDTree(ref).query(pts)
-    reach = u + 0.5 * float(np.sqrt(ab2.max())) + 1e-12
-    near = cKDTree(a + ab / 2).query_ball_point(pts, reach)
-    lengths = np.fromiter((len(c) for c in near), dtype=np.intp, count=len(pts))
-    who = np.repeat(np.arange(len(pts)), lengths)
-    seg = np.fromiter((k for c in near for k in c), dtype=np.intp, count=int(lengths.sum()))
-    d = pts[who] - a[seg]
-    t = np.clip((d * ab[seg]).sum(axis=1) / ab2[seg], 0.0, 1.0)
-    dist = np.linalg.norm(d - t[:, None] * ab[seg], axis=1)
-    best = u.copy()
-    np.minimum.at(best, who, dist)
+    nseg = len(a)
+
+    def nearest(p: Array, lo: int, hi: int) -> tuple[Array, Array]:
+        """Distance of each point in ``p`` to segments ``lo..hi`` (points × segments)."""
+        d = p[:, None, :] - a[None, lo:hi]
+        s = np.clip((d * ab[None, lo:hi]).sum(axis=2) / ab2[None, lo:hi], 0.0, 1.0)
+        dist = np.linalg.norm(d - s[..., None] * ab[None, lo:hi], axis=2)
+        return dist.min(axis=1), dist.argmin(axis=1) + lo
+
+    # Points move forward along the path: a block of points searches a window of segments
+    # around the last match. Any segment's distance bounds the polyline's from above, so the
+    # window's answer is never too small; a point whose nearest segment is at the window's
+    # edge (it may have run ahead) or that is farther than ``LOST_DEG`` searches every segment
+    # in chunks (a lost track; a repeated program must not make every point search all).
+    best = np.empty(len(pts))
+    seg = 0
+    window, block = 64, 32
+    for i in range(0, len(pts), block):
+        p = pts[i : i + block]
+        lo, hi = max(seg - window, 0), min(seg + window + 4 * block, nseg)
+        dist, at = nearest(p, lo, hi)
+        edge = ((at == lo) & (lo > 0)) | ((at == hi - 1) & (hi < nseg))
+        for k in np.flatnonzero(edge | (dist > LOST_DEG)):
+            for c in range(0, nseg, 4096):
+                dk, ak = nearest(p[k : k + 1], c, min(c + 4096, nseg))
+                if dk[0] < dist[k]:
+                    dist[k], at[k] = dk[0], ak[0]
+        best[i : i + block] = dist
+        seg = int(at[-1])
     return float(best.max()) if len(best) else 0.0
 
 
