@@ -116,13 +116,10 @@ class Plan:
 
     @property
     def cell_found(self) -> bool:
-        """Whether the planner is known to reach ``cell_fastest_cycle_s``: not with a zone order,
-        whose figure is the grid's (the zone search's continuous model may need more: the
-        four-robot example plans at 6.6 s, not at 6.28 s, against 6.156 s; another order may
-        need less)."""
-        return all(self.fastest_cycle_found.values()) and (
-            self.zone_order_fastest_s is None
-            or self.zone_order_fastest_s < max(self.fastest_cycle_s.values(), default=0.0))
+        """Whether the planner is known to reach ``cell_fastest_cycle_s``: with a zone order
+        too, whose figure is a schedule on the grid that the plan falls back to when the zone
+        search's continuous model cannot time it (``_chained``); another order may need less."""
+        return all(self.fastest_cycle_found.values())
 
     @property
     def cell_exact(self) -> bool:
@@ -237,7 +234,14 @@ def plan(
     t2 = time.perf_counter()
     progress("solve", 0, 1)
     zone_spec = (loaded.cell.zones, opts.zone_margin_s) if loaded.cell.zones else None
-    robots, result, formulation = _realised(problem, result, zone_spec, progress, stage)
+    try:
+        robots, result, formulation = _realised(problem, result, zone_spec, progress, stage)
+    except InfeasibleError:
+        chain = _chained(problem)  # the order's own schedule on the grid, if it fits
+        if chain is None:
+            raise
+        robots, result, formulation = _realised(problem, chain[0], zone_spec, progress,
+                                                chain[1])
     order_fastest = order_bound = None
     if problem.constraints and opts.mode != "sequential":
         grids = {rp.robot_id: grid_timing.searched_grid(rp, opts.mode, 0, search=True)
@@ -421,6 +425,27 @@ def _realised(
             hint="lower options.knot_stride",
         )
     return robots, result, formulation
+
+
+def _chained(problem: CellProblem
+             ) -> tuple[RetimeResult, dict[str, tuple[Array, Array]]] | None:
+    """A zone cell the continuous solve could not time at its order, timed from the order's
+    schedule on the grid instead (``retime.timing.chained_stage``: every motion at its
+    shortest timing found, the waits the events need, stretched to the cycle); ``None`` when
+    that does not fit either. This is what ``fastest_cycle_zone_order_s`` reports, so a cycle
+    at or above it can be planned even where the continuous model needs more."""
+    if not problem.constraints or problem.mode == "sequential":
+        return None
+    total = round(problem.cycle_time_s / H_S)
+    grids = {rp.robot_id: grid_timing.searched_grid(rp, problem.mode, total, search=True)
+             for rp in problem.robots}
+    stage = grid_timing.chained_stage(grids, problem.constraints, total)
+    if stage is None:
+        return None
+    result = RetimeResult(Status.OK, knots={r: k for r, (k, _) in stage.items()},
+                          timings={r: t for r, (_, t) in stage.items()},
+                          message="grid: the zone order's schedule on the 12 ms records")
+    return result, stage
 
 
 GRID_PATH_TOL_DEG = 0.03

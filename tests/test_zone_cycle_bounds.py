@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from cellplan import model
 from cellplan.cli import main
@@ -31,15 +32,16 @@ def _at(cell: str, cycle_time_s: float, tmp_path: Path) -> Path:
     return out
 
 
-def _optimized(cell: Path, tmp_path: Path) -> tuple[dict[str, Any], str]:
+def _optimized(cell: Path, tmp_path: Path, keep: bool = False) -> tuple[dict[str, Any], str]:
     """``cellplan optimize CELL --out tmp_path/out`` in-process (the cell file is removed
-    after): its report.json and stdout; the run must succeed."""
+    after, unless ``keep``): its report.json and stdout; the run must succeed."""
     try:
         so, se = io.StringIO(), io.StringIO()
         with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
             code = main(["optimize", str(cell), "--out", str(tmp_path / "out"), "--no-plots"])
     finally:
-        cell.unlink()
+        if not keep:
+            cell.unlink()
     assert code == 0, se.getvalue()
     return json.loads((tmp_path / "out" / "report.json").read_text()), so.getvalue()
 
@@ -52,8 +54,8 @@ def test_a_cycle_below_the_recorded_waits_is_planned_not_refused(tmp_path: Path)
     rep, stdout = _optimized(cell, tmp_path)
     assert rep["fastest_cycle_bound_s"] < 4.5
     assert rep["fastest_cycle_zone_order_s"] <= 4.5
-    assert rep["fastest_cycle_found"] is False  # a grid figure, not one the search reached
-    assert "with its zone order at best" in stdout
+    assert rep["fastest_cycle_found"] is True  # the order's grid schedule can be planned
+    assert "with its zone order" in stdout
     for r in rep["robots"].values():
         assert r["duration_s"] == 4.5
 
@@ -111,3 +113,35 @@ def test_zone_events_inside_motions_are_kept_on_the_grid(tmp_path: Path) -> None
     left = int(np.flatnonzero(inside[first])[-1])
     entered = int(np.flatnonzero(inside[second])[0])
     assert (entered - left) * 0.012 >= 0.1 - 1e-9
+
+
+def _fastest_then_at(cell: str, factor: float, tmp_path: Path) -> tuple[dict[str, Any], float]:
+    rep, _ = _optimized(CELLS / cell, tmp_path / "first", keep=True)
+    fastest = rep["fastest_cycle_s"]
+    at = round(float(np.ceil(round(factor * fastest / 0.012, 6)) * 0.012), 3)
+    again, _ = _optimized(_at(cell, at, tmp_path), tmp_path)
+    return again, at
+
+
+def test_a_zone_cell_plans_at_the_fastest_cycle_it_reports(tmp_path: Path) -> None:
+    """At its own fastest_cycle_s (3.492 s) the three-robot cell's continuous search times no
+    zone order (IPOPT: infeasible at 1.02× too); the order's schedule on the grid, which is
+    what that figure is, is laid out instead: planned, each zone kept, source grid_schedule."""
+    (tmp_path / "first").mkdir()
+    rep, at = _fastest_then_at("three_robots_two_zones.yaml", 1.0, tmp_path)
+    assert rep["search"]["best_source"] == "grid_schedule"
+    for r in rep["robots"].values():
+        assert r["duration_s"] == at
+        assert r["formulation"] == "grid"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cell", ["four_robots_three_zones.yaml", "thesis_two_robots.yaml",
+                                  "thesis_two_robots_asymmetric.yaml"])
+def test_zone_cells_plan_at_102_of_their_fastest(cell: str, tmp_path: Path) -> None:
+    """Issue 10's promise for cells with zones: 1.02× the fastest cycle reported is planned
+    (the four-robot cell was refused there: the continuous model timed its order at 6.6 s)."""
+    (tmp_path / "first").mkdir()
+    rep, at = _fastest_then_at(cell, 1.02, tmp_path)
+    for r in rep["robots"].values():
+        assert r["duration_s"] == at

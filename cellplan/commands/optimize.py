@@ -122,10 +122,11 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
     fastest = result.cell_fastest_cycle_s
     bound = result.cell_bound_s
-    order = "" if result.cell_found or result.zone_order_fastest_s is None else (
-        " with its zone order at best (its motions at their shortest timings, waiting at the "
-        "zone entries: the zone search may need more)")
-    at_least = "" if result.cell_exact or order else (
+    order = "" if result.zone_order_fastest_s is None or result.zone_order_fastest_s < max(
+        result.fastest_cycle_s.values(), default=0.0) else (
+        " with its zone order (its motions at their shortest timings, waiting at the zone "
+        "entries; another order may need less)")
+    at_least = "" if result.cell_exact else (
         " at most (the solver could not search the shortest timing of every recorded curve: a "
         f"slowed timing is known; none exists below {bound:.3f} s)"
         if not all(result.fastest_cycle_solved.values()) else

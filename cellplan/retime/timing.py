@@ -684,6 +684,45 @@ def chained_cycle_steps(grids: dict[str, RobotGrid], constraints: list[ZoneConst
     at the end of the block before its entry until the robot ahead has left, plus the margin
     (earliest start, a longest path through the order's events). ``None`` when the order
     deadlocks, or an event lies inside a motion (``segments: none``)."""
+    chain = _chain(grids, constraints, floor)
+    if chain is None:
+        return None
+    durations, waits = chain
+    return max((sum(d) + sum(waits[rid]) for rid, d in durations.items()), default=0)
+
+
+def chained_stage(grids: dict[str, RobotGrid], constraints: list[ZoneConstraint], total: int
+                  ) -> dict[str, tuple[Array, Array]] | None:
+    """A zone order timed on the grid alone: the schedule of ``chained_cycle_steps`` (every
+    motion at its shortest timing found, the waits its events need), stretched evenly to
+    ``total`` records, as the knot indices and times a continuous solve would give
+    (``staged_steps`` lays the blocks out from them, ``_zoned`` holds the waits). Stretching
+    keeps every block at or above its floor and every event gap at or above its margin, so the
+    grid can plan any cycle at or above that figure; ``None`` when it does not fit."""
+    chain = _chain(grids, constraints, True)
+    if chain is None:
+        return None
+    durations, waits = chain
+    need = max((sum(d) + sum(waits[rid]) for rid, d in durations.items()), default=0)
+    if need > total or need <= 0:
+        return None
+    f = total / need
+    out: dict[str, tuple[Array, Array]] = {}
+    for rid, rg in grids.items():
+        d, w = durations[rid], waits[rid]
+        # a block's wait ends it later (a longer dwell, or a slower motion to the entry
+        # posture), so that its entry is as late as the schedule has it
+        ends = [sum(d[: i + 1]) + sum(w[: i + 1]) for i in range(len(d))]
+        knots = np.array([0] + [b.stop for b in rg.blocks], dtype=int)
+        times = np.array([0.0] + [e * f * H_S for e in ends])
+        out[rid] = (knots, times)
+    return out
+
+
+def _chain(grids: dict[str, RobotGrid], constraints: list[ZoneConstraint], floor: bool
+           ) -> tuple[dict[str, list[int]], dict[str, list[int]]] | None:
+    """Every robot's block records (gaps before them included) and the waits after each block
+    that a zone order's events need (``chained_cycle_steps``); ``None`` as there."""
     durations: dict[str, list[int]] = {}
     at_stop: dict[str, dict[int, int]] = {}
     for rid, rg in grids.items():
@@ -714,13 +753,15 @@ def chained_cycle_steps(grids: dict[str, RobotGrid], constraints: list[ZoneConst
                 if leave + margin > 0:
                     return None
                 continue
-            gap = grids[c.second_robot].gaps.get(ib + 1, 0)  # held before the entering block
-            short = leave + margin - (end(c.second_robot, ib) + waits[c.second_robot][ib] + gap)
+            # it enters when its block before the entry ends, waits included: the usual gap
+            # held before the entering motion is not counted, as the plan does not count it
+            # (``_event_step``: a margin kept)
+            short = leave + margin - (end(c.second_robot, ib) + waits[c.second_robot][ib])
             if short > 0:
                 waits[c.second_robot][ib] += short
                 changed = True
         if not changed:
-            return max((sum(d) + sum(waits[rid]) for rid, d in durations.items()), default=0)
+            return durations, waits
     return None  # the waits still grow: the order deadlocks
 
 

@@ -26,7 +26,7 @@ from cellplan.sequencing.groups import (
     zone_groups,
 )
 from cellplan.sequencing.orders import original_order
-from cellplan.sequencing.result import Candidate, SearchResult
+from cellplan.sequencing.result import GRID_SCHEDULE, Candidate, SearchResult
 from cellplan.sequencing.search import problem_for, score_order, search
 from cellplan.zones import ZoneVisit
 
@@ -174,6 +174,11 @@ def plan_zones(
                    bound_scale=STRICT_BOUND_SCALE, time_limit_s=share,
                    bounds_valid=bounds_valid)
         if f.best is None or f.best.result is None:
+            chained = chained_candidate(gp, group.visits, opts.zone_margin_s, cycle_time_s)
+            if chained is not None:
+                f = dataclasses.replace(f, best=chained, candidates=[
+                    *(c for c in f.candidates if c.order != chained.order), chained])
+        if f.best is None or f.best.result is None:
             reasons = "; ".join(f"[{c.order.label}] {c.status}: {c.reason}"
                                 for c in f.candidates)
             raise InfeasibleError(
@@ -222,6 +227,54 @@ def plan_zones(
     events = {p.robot_id: segments.zone_events([v for v in shared if v.robot == p.robot_id],
                                                p.operations) for p in base.robots}
     return ZonePlan(problem, chosen.result, merged, report, choice, events)
+
+
+CHAINED_MAX_ORDERS = 720
+"""Zone orders few enough to lay out each one on the grid when the search timed none."""
+
+
+def chained_candidate(base: CellProblem, visits: Sequence[ZoneVisit], margin_s: float,
+                      cycle_time_s: float) -> Candidate | None:
+    """When the search's continuous model timed no order: the order whose schedule on the
+    12 ms grid is shortest (``retime.timing.chained_stage``: every motion at its shortest
+    timing found, each robot waiting at its entries), if it fits the cycle, as a candidate
+    timed that way (its cost is that of the grid's records, the plan's own). The grid plans
+    what the continuous model, with its knots between records, could not; ``None`` when no
+    order's schedule fits, or there are more than ``CHAINED_MAX_ORDERS`` orders."""
+    from cellplan.retime import timing
+    from cellplan.sequencing.orders import all_orders, count_orders
+    from cellplan.trajectory import H_S, acceleration_cost
+
+    if base.mode == "sequential" or not visits or count_orders(visits) > CHAINED_MAX_ORDERS:
+        return None
+    total = round(cycle_time_s / H_S)
+    grids = {rp.robot_id: timing.searched_grid(rp, base.mode, total, search=True)
+             for rp in base.robots}
+    best: tuple[int, Any, Any] | None = None
+    for order in all_orders(visits):
+        cons = problem_for(base, order, visits, margin_s).constraints
+        steps = timing.chained_cycle_steps(grids, cons)
+        if steps is not None and steps <= total and (best is None or steps < best[0]):
+            best = (steps, order, cons)
+    if best is None:
+        return None
+    _, order, cons = best
+    stage = timing.chained_stage(grids, cons, total)
+    if stage is None:
+        return None
+    t0 = time.perf_counter()
+    gp = timing.plan_robots(list(base.robots), cycle_time_s, base.mode, stage=stage,
+                            constraints=cons)
+    if any(r.failed for r in gp.robots.values()) or len(gp.robots) < len(base.robots):
+        return None
+    cost = sum(acceleration_cost(gp.robots[rp.robot_id].records, rp.weights)
+               for rp in base.robots)
+    result = RetimeResult(Status.OK, cost, timings={r: t for r, (_, t) in stage.items()},
+                          knots={r: k for r, (k, _) in stage.items()},
+                          message=f"{GRID_SCHEDULE}; the zone order's schedule on the 12 ms "
+                          "records (the continuous model timed no order)",
+                          solve_s=time.perf_counter() - t0)
+    return Candidate(order, Status.OK.value, cost, None, "", None, result)
 
 
 def _merge_choices(choices: Sequence[OrderChoice]) -> OrderChoice:

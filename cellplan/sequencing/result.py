@@ -11,6 +11,9 @@ from cellplan.sequencing.orders import ZoneOrder
 DECOMPOSED = "decomposed"
 """``RetimeResult.message`` of a composed plan (``sequencing.compose``): every solver block
 timed alone in the durations of the order's timing LP, not (yet) confirmed by the joint NLP."""
+GRID_SCHEDULE = "grid_schedule"
+"""``RetimeResult.message`` of an order timed from its schedule on the 12 ms grid
+(``sequencing.pipeline.chained_candidate``), when the continuous model timed no order."""
 
 
 @dataclass(frozen=True)
@@ -35,10 +38,13 @@ class Candidate:
     def source(self) -> str | None:
         """What timed this order: ``joint_nlp``, ``decomposed`` (``sequencing.compose``: a
         safe timing whose cost is an upper bound of the order's joint optimum; for merged
-        groups, when any group's is), ``None`` without a timing."""
+        groups, when any group's is), ``grid_schedule`` (``GRID_SCHEDULE``), ``None`` without
+        a timing."""
         if self.result is None or self.cost is None:
             return None
-        return "decomposed" if DECOMPOSED in self.result.message.split("; ") else "joint_nlp"
+        tokens = self.result.message.split("; ")
+        return (DECOMPOSED if DECOMPOSED in tokens else GRID_SCHEDULE if GRID_SCHEDULE in tokens
+                else "joint_nlp")
 
     def to_dict(self) -> dict[str, object]:
         out: dict[str, object] = {
