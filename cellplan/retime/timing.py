@@ -30,11 +30,19 @@ objective, every sample as far along the path as the limits allow; the first
 sample at the end of the path is the motion's ``n_fast``, and the solution cut there is a
 feasible point at ``n_fast`` records, kept (``fast``). A motion given ``n ≥ n_fast`` records is
 therefore always planned: if its own solve fails, the kept timing plus rest is written
-(``_kept_fastest``). The search is close to time-optimal: with the jerk limit lifted it finds
-the R30 cycle in 24.12 s, against TOPP-RA's 24.16 s (velocity and acceleration); with the lab's
-jerk limit it needs 27.23 s (the bound proves ≥ 24.91 s). The search costs about as much as
-the plan's own solves; it runs for every plan, so that the fastest cycle reported can be
-planned, and a cycle below the shortest found is refused with both numbers.
+(``_kept_fastest``). Where the fastest objective crawls (a fly-by of trapezoidal moves, its
+path turning hard where the blends begin), its last iterate cut where it arrives, or else the
+cost solve's timing at those records, is kept if it holds on the records: a feasible point
+still, only not the shortest (``fast_solved`` false). The search is close to time-optimal:
+with the jerk limit lifted it finds the R30 cycle in 23.98 s, against TOPP-RA's 24.17 s
+(velocity and acceleration; the grid's differences are weaker than the derivatives); with the
+lab's jerk limit it needs 27.00 s (the bound proves ≥ 24.79 s). The search costs about as
+much as the plan's own solves; it runs for every plan, so that the fastest cycle reported can
+be planned, and a cycle below the shortest found is refused with both numbers.
+
+The figures are those of this formulation: each motion from rest to rest at the recorded
+stops, ``grid.MIN_GAP_STEPS`` records of rest between two motions (so no difference window
+spans two), motion ends on records.
 """
 
 from __future__ import annotations
