@@ -741,36 +741,41 @@ def _chain(grids: dict[str, RobotGrid], constraints: list[ZoneConstraint], floor
             d.append(rg.gaps.get(i, 0) + n)
         durations[rid] = d
         at_stop[rid] = {b.stop: i for i, b in enumerate(rg.blocks)}
-    waits = {rid: [0] * len(d) for rid, d in durations.items()}
-
-    def end(rid: str, i: int) -> int:  # the end of block i, waits before it included
-        return sum(durations[rid][: i + 1]) + sum(waits[rid][:i])
-
+    # Earliest starts: a block starts when the one before it ends, or, where the robot enters
+    # a zone after it, once the robot ahead has left plus the margin: a longest path through
+    # the order's events, found by raising the starts until nothing moves (they only grow, so
+    # a wait that an earlier wait made needless is never kept). Entering means moving on from
+    # the posture at the end of the block before: the usual gap held before the entering
+    # motion is not counted, as the plan does not count it (``_event_step``: a margin kept).
+    entries: dict[str, dict[int, list[tuple[str, int, int]]]] = {rid: {} for rid in grids}
+    for c in constraints:
+        if c.first_robot not in grids or c.second_robot not in grids:
+            continue
+        ia = at_stop[c.first_robot].get(c.first_leave_index)
+        ib = at_stop[c.second_robot].get(c.second_enter_index)
+        margin = int(np.ceil(c.margin_s / H_S - 1e-9))
+        if ia is None or ib is None:
+            return None  # inside a motion, or entering at the very start (it cannot wait)
+        entries[c.second_robot].setdefault(ib + 1, []).append((c.first_robot, ia, margin))
+    # starts[rid][i]: block i's first record; starts[rid][len]: the end of the robot's cycle
+    # (entering after its last block, it waits there)
+    starts = {rid: [0] * (len(d) + 1) for rid, d in durations.items()}
     for _ in range(len(constraints) + 2):
-        changed = False
-        for c in constraints:
-            if c.first_robot not in grids or c.second_robot not in grids:
-                continue
-            ia = at_stop[c.first_robot].get(c.first_leave_index)
-            ib = at_stop[c.second_robot].get(c.second_enter_index)
-            if ia is None or (ib is None and c.second_enter_index != 0):
-                return None
-            leave = end(c.first_robot, ia)
-            margin = int(np.ceil(c.margin_s / H_S - 1e-9))
-            if ib is None:  # entering at the very start of the cycle: it cannot wait
-                if leave + margin > 0:
-                    return None
-                continue
-            # it enters when its block before the entry ends, waits included: the usual gap
-            # held before the entering motion is not counted, as the plan does not count it
-            # (``_event_step``: a margin kept)
-            short = leave + margin - (end(c.second_robot, ib) + waits[c.second_robot][ib])
-            if short > 0:
-                waits[c.second_robot][ib] += short
-                changed = True
-        if not changed:
+        new: dict[str, list[int]] = {}
+        for rid, d in durations.items():
+            st = [0] * (len(d) + 1)
+            for i in range(len(d) + 1):
+                if i:
+                    st[i] = st[i - 1] + d[i - 1]
+                for other, ia, margin in entries[rid].get(i, []):
+                    st[i] = max(st[i], starts[other][ia] + durations[other][ia] + margin)
+            new[rid] = st
+        if new == starts:
+            waits = {rid: [starts[rid][i + 1] - starts[rid][i] - d[i] for i in range(len(d))]
+                     for rid, d in durations.items()}
             return durations, waits
-    return None  # the waits still grow: the order deadlocks
+        starts = new
+    return None  # the starts still grow: the order deadlocks
 
 
 def plan_robots(problems: list[RobotProblem], cycle_time_s: float, mode: str,
