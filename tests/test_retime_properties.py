@@ -83,7 +83,7 @@ def cell_limits(robot: dict[str, Any]) -> emi_check.Limits:
     """The limits the cell file asks for (the generator sets all six joints, allowance 1.0)."""
     allowance = robot.get("velocity_allowance", 1.3)
     joints = robot["joints"]
-    rows = [joints[j] for j in range(1, 7)]
+    rows = [joints[j] if j in joints else joints[str(j)] for j in range(1, 7)]  # (JSON: "1")
     return emi_check.Limits(
         [allowance * r["max_velocity_deg_s"] for r in rows],
         [r["max_acceleration_deg_s2"] for r in rows],
