@@ -145,3 +145,50 @@ def test_zone_cells_plan_at_102_of_their_fastest(cell: str, tmp_path: Path) -> N
     rep, at = _fastest_then_at(cell, 1.02, tmp_path)
     for r in rep["robots"].values():
         assert r["duration_s"] == at
+
+
+def test_the_proof_before_the_search_is_exact_for_a_cell_of_straight_moves(
+        tmp_path: Path) -> None:
+    """Every zone order bounded by its chain (``plan._refuse_if_no_order_fits``): for a cell of
+    PTP moves the figure is exact, so one record below it is refused with it and at it the cell
+    plans (the chain's old waits, which only grew, overstated such proofs: the thesis cell with
+    ``segments: zone_events`` was refused at 1.788 s as "needs at least 1.812 s"; it plans)."""
+    import re
+
+    from cellplan.errors import InfeasibleError
+    from cellplan.plan import plan
+
+    loaded = model.load_cell(CELLS / "three_robots_two_zones.yaml")
+
+    def at(ct: float) -> model.LoadedCell:
+        return dataclasses.replace(loaded, cell=loaded.cell.model_copy(
+            update={"cycle_time_s": ct}))
+
+    try:
+        plan(at(2.5))
+        raise AssertionError("2.5 s was planned")
+    except InfeasibleError as e:
+        m = re.search(r"no zone order fits .* needs at least ([0-9.]+) s", e.message)
+        assert m, e.message
+    need = float(m.group(1))
+    assert need > 2.5
+    try:
+        plan(at(round(need - 0.012, 3)))
+        raise AssertionError("one record below the proof was planned")
+    except InfeasibleError as e:
+        assert f"needs at least {need:.3f} s" in e.message
+    p = plan(at(need))
+    assert all(len(r.optimized_deg) - 1 == round(need / 0.012) for r in p.robots)
+
+
+def test_the_thesis_cell_booked_at_its_zone_events_plans_at_its_own_cycle() -> None:
+    """Refused last at 1.788 s with a false proof ("needs at least 1.812 s"); its zone order's
+    schedule on the grid needs 1.716 s, and that schedule is what it is planned from."""
+    from cellplan.plan import plan
+
+    loaded = model.load_cell(CELLS / "thesis_two_robots.yaml")
+    opts = loaded.cell.options.model_copy(update={"segments": "zone_events"})
+    p = plan(dataclasses.replace(loaded, cell=loaded.cell.model_copy(
+        update={"cycle_time_s": 1.788, "options": opts})))
+    assert p.zone_order_fastest_s is not None and p.zone_order_fastest_s <= 1.788
+    assert all(len(r.optimized_deg) - 1 == round(1.788 / 0.012) for r in p.robots)
