@@ -56,7 +56,7 @@ def test_fit_form_shows_the_servers_problem_for_a_bad_trace(
     page.set_input_files("#fit-trajectory", str(traj))
     page.set_input_files("#fit-power", str(power))
     page.click("#fit-button")
-    page.wait_for_selector("#problem:not([hidden])")
+    page.wait_for_selector("#problem:not([hidden])", timeout=FIT_TIMEOUT_MS)
     text = page.inner_text("#problem")
     assert "run_power.csv:3" in text and "field power" in text, text
     assert page.is_hidden("#fit-result")
@@ -83,6 +83,6 @@ def test_fit_form_names_the_presets_for_an_unknown_robot_model(
     page.set_input_files("#fit-trajectory", str(traj))
     page.set_input_files("#fit-power", str(power))
     page.click("#fit-button")
-    page.wait_for_selector("#problem:not([hidden])")
+    page.wait_for_selector("#problem:not([hidden])", timeout=FIT_TIMEOUT_MS)
     text = page.inner_text("#problem")
     assert "field robot_model" in text and "KR30-3" in text, text
