@@ -426,14 +426,9 @@ def _solve_line(path: MotionPath, n: int, limits: Limits, weights: Array, s0: Ar
                 lo: Array, hi: Array, fastest: bool) -> tuple[Array, str, int]:
     N = len(s0) - 1
     sol = _line_solver(N, "fastest" if fastest else "cost")
-    d = np.abs(path.coef[0, 1])
-    on = d > 1e-12
     rows = N + 1 + 2 * PAD
-    ub = []
-    for order, lim in ((1, limits.velocity), (2, limits.acceleration), (3, limits.jerk)):
-        b = float(np.min(_bound(np.asarray(lim, dtype=float), order)[on] / d[on]))
-        ub.append(np.full(rows - order, b))
-    ubl = np.concatenate(ub)
+    ubl = np.concatenate([np.full(rows - order, b) for order, b in
+                          enumerate(line_bounds(path.coef[0, 1], limits), start=1)])
     lbg = np.concatenate([-ubl, np.zeros(N)])
     ubg = np.concatenate([ubl, np.full(N, np.inf)])
     L = path.length
